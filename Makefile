@@ -1,0 +1,31 @@
+# twbr: the two commands a user needs. Both create .venv when it is missing.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: test test-fast reproduce-paper bench clean
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[test]'
+	touch $(STAMP)
+
+## Every figure and number of the paper, regenerated, into reports/ (index: reports/index.html).
+reproduce-paper: $(STAMP)
+	$(BIN)/twbr reproduce-paper --scenarios scenarios --out reports
+
+## The whole test suite, slow tests included (this is what CI runs).
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+## Tests without the slow ones, for quick iteration.
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -q -m "not slow"
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/run.py
+
+clean:
+	rm -rf $(VENV) reports/*/ reports/index.html

@@ -1,0 +1,171 @@
+"""Integration of the open-loop models with ``scipy.integrate.solve_ivp``.
+
+A solver failure or a non-finite state raises :class:`SimulationError` naming the case
+and the time: a trajectory is never silently short.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from . import models
+from .models import Model
+from .params import RobotParams
+from .state import N_STATE
+
+SOLVER_METHODS: tuple[str, ...] = ("DOP853", "RK45", "RK23", "Radau", "BDF", "LSODA")
+
+
+class SimulationError(RuntimeError):
+    """The integrator failed or the state left the finite numbers."""
+
+
+@dataclass(frozen=True)
+class IntegrationSettings:
+    """How to integrate a case.
+
+    Parameters
+    ----------
+    t_end : float
+        Final time [s] (the run starts at 0).
+    sample_dt : float
+        Interval of the output samples [s]; the integrator's own steps are independent.
+    method : str
+        A ``solve_ivp`` method (DOP853 by default).
+    rtol, atol : float
+        Relative and absolute tolerances of the integrator.
+    max_step : float
+        Largest step the integrator may take [s] (``inf``: no limit).
+    """
+
+    t_end: float = 100.0
+    sample_dt: float = 0.01
+    method: str = "DOP853"
+    rtol: float = 1e-10
+    atol: float = 1e-10
+    max_step: float = math.inf
+
+    def __post_init__(self) -> None:
+        if self.method not in SOLVER_METHODS:
+            raise ValueError(f"method must be one of {', '.join(SOLVER_METHODS)}, got {self.method!r}")
+        for key in ("t_end", "sample_dt", "rtol", "atol", "max_step"):
+            value = getattr(self, key)
+            if not (value > 0):
+                raise ValueError(f"{key} must be positive, got {value!r}")
+        if self.sample_dt > self.t_end:
+            raise ValueError(f"sample_dt ({self.sample_dt}) must not exceed t_end ({self.t_end})")
+
+    def sample_times(self) -> np.ndarray:
+        """Output times ``0, sample_dt, ..., t_end`` (``t_end`` always included)."""
+        n = int(math.floor(self.t_end / self.sample_dt + 1e-9))
+        t = np.arange(n + 1) * self.sample_dt
+        if self.t_end - t[-1] > 1e-9 * self.t_end:
+            t = np.append(t, self.t_end)
+        return t
+
+
+@dataclass
+class Trajectory:
+    """A simulated response: sample times, states, and (closed loop) inputs.
+
+    ``states`` is ``(7, n)``, component first (see :mod:`twbr_cli.state`); energies are
+    computed on demand from the same mass matrix as the equations.
+    """
+
+    t: np.ndarray
+    states: np.ndarray
+    model: Model
+    params: RobotParams
+    extra: dict[str, np.ndarray] = field(default_factory=dict)
+    nfev: int = 0
+
+    @property
+    def kinetic(self) -> np.ndarray:
+        return models.kinetic_energy(self.states, self.params)
+
+    @property
+    def potential(self) -> np.ndarray:
+        return models.potential_energy(self.states, self.params)
+
+    @property
+    def energy(self) -> np.ndarray:
+        return self.kinetic + self.potential
+
+    @property
+    def final_state(self) -> np.ndarray:
+        return self.states[:, -1]
+
+
+def check_finite(label: str, t: np.ndarray, states: np.ndarray) -> None:
+    """Raise :class:`SimulationError` at the first sample whose state is not finite."""
+    bad = ~np.all(np.isfinite(states), axis=0)
+    if np.any(bad):
+        k = int(np.argmax(bad))
+        raise SimulationError(f"case {label!r}: state became non-finite at t = {t[k]:.6g} s")
+
+
+def integrate(
+    fun: Callable[[float, np.ndarray], np.ndarray],
+    x0: np.ndarray,
+    settings: IntegrationSettings,
+    label: str,
+    t_span: tuple[float, float] | None = None,
+    t_eval: np.ndarray | None = None,
+) -> Any:
+    """``solve_ivp`` with twbr's error policy; returns the scipy solution object."""
+    t0, t1 = t_span if t_span is not None else (0.0, settings.t_end)
+    with np.errstate(all="ignore"):
+        sol = solve_ivp(
+            fun, (t0, t1), np.asarray(x0, dtype=float), method=settings.method,
+            t_eval=t_eval, rtol=settings.rtol, atol=settings.atol, max_step=settings.max_step,
+        )
+    if not sol.success:
+        t_fail = sol.t[-1] if sol.t.size else t0
+        raise SimulationError(f"case {label!r}: integrator {settings.method} failed at t = {t_fail:.6g} s: {sol.message}")
+    check_finite(label, sol.t, sol.y)
+    return sol
+
+
+def simulate_open_loop(
+    model: Model | str,
+    params: RobotParams,
+    x0: np.ndarray,
+    settings: IntegrationSettings = IntegrationSettings(),
+    tau: tuple[float, float] = (0.0, 0.0),
+    label: str = "case",
+) -> Trajectory:
+    """Free (or constant-torque) response of one model from ``x0``.
+
+    Parameters
+    ----------
+    model : Model or str
+        ``"modified"`` or ``"conventional"``.
+    params : RobotParams
+    x0 : array, shape (7,)
+        Initial state in the layout of :mod:`twbr_cli.state`.
+    settings : IntegrationSettings
+    tau : (float, float)
+        Constant motor torques ``(tau1, tau2)`` [N m]; zero for the paper's free response.
+    label : str
+        Case name used in error messages.
+    """
+    model = models.as_model(model)
+    x0 = np.asarray(x0, dtype=float)
+    if x0.shape != (N_STATE,):
+        raise ValueError(f"x0 must have shape ({N_STATE},), got {x0.shape}")
+    check_finite(label, np.zeros(1), x0[:, None])
+    t_eval = settings.sample_times()
+    coupling = model.coupling
+
+    def fun(t: float, x: np.ndarray) -> np.ndarray:
+        return models.rhs(t, x, params, tau, coupling)
+
+    sol = integrate(fun, x0, settings, label, t_eval=t_eval)
+    if sol.t.size != t_eval.size:
+        raise SimulationError(f"case {label!r}: integrator stopped at t = {sol.t[-1]:.6g} s of {settings.t_end:.6g} s")
+    return Trajectory(t=sol.t, states=sol.y, model=model, params=params, nfev=int(sol.nfev))
