@@ -1,0 +1,163 @@
+r"""Compiled (numba) kernels of :mod:`twbr_cli.batch`.
+
+A second transcription of :func:`twbr_cli.models.rhs` (and, for the closed loop, of
+``control.control_step``), written for speed: one case at a time, the state in scalars,
+``sin(2 gamma)`` as ``2 sin cos``. ``tests/test_batch.py`` holds every function here to the
+numpy originals at random states to ``1e-12``; change one side and that test fails.
+
+Cost of one right-hand side (:func:`_deriv`): 4 transcendental calls (sin and cos of gamma
+and theta), 3 divisions and about 45 multiply/adds; one RK4 step is 4 of them plus
+~40 flops of stage combination (8 components, work integral included).
+
+Plant constants per case (:func:`plant_constants`), derived from the 11 parameters in
+``PARAM_KEYS`` order: ``M_u, A_gamma, K_gamma, J_0, m_ch h, m_ch g h, I_xx + m_ch h^2, I_zz,
+r_w, l``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+N_CONST = 10
+
+
+@njit(cache=True, inline="always")
+def _constants(P, k):
+    m_ch, m_w, I_xx, I_yy, I_zz, I_1w, I_2w, g, r_w, l, h = (
+        P[0, k], P[1, k], P[2, k], P[3, k], P[4, k], P[5, k], P[6, k], P[7, k], P[8, k], P[9, k], P[10, k],
+    )
+    M_u = m_ch + 2.0 * m_w + 2.0 * I_1w / r_w**2
+    A = I_yy + m_ch * h**2
+    K = I_xx + m_ch * h**2 - I_zz
+    J0 = 2.0 * I_2w + 2.0 * m_w * l**2 + 2.0 * I_1w * l**2 / r_w**2
+    return M_u, A, K, J0, m_ch * h, m_ch * g * h, I_xx + m_ch * h**2, I_zz, r_w, l
+
+
+@njit(cache=True)
+def plant_constants(P):
+    """``(10, N)`` plant constants of every case (see the module docstring)."""
+    N = P.shape[1]
+    out = np.empty((N_CONST, N))
+    for k in range(N):
+        cs = _constants(P, k)
+        for i in range(N_CONST):
+            out[i, k] = cs[i]
+    return out
+
+
+@njit(cache=True, inline="always")
+def _speeds(sg, cg, u, thd, gd, cst, c, tau1, tau2):
+    """``(udot, thddot, gddot)`` as :func:`models.speed_derivatives`, given sin/cos of gamma."""
+    M_u, A, K, J0, mh, mgh, Ixh, Izz, r_w, l = cst
+    B = mh * cg
+    J = J0 + Ixh * sg * sg + Izz * cg * cg
+    sin2 = 2.0 * sg * cg
+    tv = tau1 + tau2
+    mhs = mh * sg
+    f_u = mhs * (gd * gd + thd * thd) + tv / r_w
+    f_th = -K * sin2 * gd * thd - c * mhs * thd * u + l * (tau2 - tau1) / r_w
+    f_g = 0.5 * K * sin2 * thd * thd + mgh * sg - tv
+    det = M_u * A - B * B
+    return (A * f_u - B * f_g) / det, f_th / J, (M_u * f_g - B * f_u) / det
+
+
+@njit(cache=True, inline="always")
+def _deriv(th, g, u, thd, gd, cst, c, tau1, tau2):
+    """Derivative of ``(x, y, theta, gamma, u, thetadot, gammadot, W)``; ``W`` the motors' work."""
+    sg = math.sin(g)
+    cg = math.cos(g)
+    ud, thdd, gdd = _speeds(sg, cg, u, thd, gd, cst, c, tau1, tau2)
+    r_w, l = cst[8], cst[9]
+    power = tau1 * ((u - l * thd) / r_w - gd) + tau2 * ((u + l * thd) / r_w - gd)
+    return u * math.cos(th), u * math.sin(th), thd, gd, ud, thdd, gdd, power
+
+
+@njit(cache=True, inline="always")
+def _energy(g, u, thd, gd, cst):
+    """``T + U`` as :func:`models.total_energy`."""
+    M_u, A, K, J0, mh, mgh, Ixh, Izz, r_w, l = cst
+    sg = math.sin(g)
+    cg = math.cos(g)
+    J = J0 + Ixh * sg * sg + Izz * cg * cg
+    return 0.5 * M_u * u * u + mh * cg * u * gd + 0.5 * A * gd * gd + 0.5 * J * thd * thd + mgh * (1.0 + cg)
+
+
+@njit(cache=True, inline="always")
+def _rk4(x, y, th, g, u, thd, gd, w, h, cst, c, tau1, tau2):
+    """One RK4 step of the 8 integrated quantities, torque held."""
+    a0, a1, a2, a3, a4, a5, a6, a7 = _deriv(th, g, u, thd, gd, cst, c, tau1, tau2)
+    hh = 0.5 * h
+    b0, b1, b2, b3, b4, b5, b6, b7 = _deriv(
+        th + hh * a2, g + hh * a3, u + hh * a4, thd + hh * a5, gd + hh * a6, cst, c, tau1, tau2
+    )
+    c0, c1, c2, c3, c4, c5, c6, c7 = _deriv(
+        th + hh * b2, g + hh * b3, u + hh * b4, thd + hh * b5, gd + hh * b6, cst, c, tau1, tau2
+    )
+    d0, d1, d2, d3, d4, d5, d6, d7 = _deriv(
+        th + h * c2, g + h * c3, u + h * c4, thd + h * c5, gd + h * c6, cst, c, tau1, tau2
+    )
+    s = h / 6.0
+    return (
+        x + s * (a0 + 2.0 * b0 + 2.0 * c0 + d0),
+        y + s * (a1 + 2.0 * b1 + 2.0 * c1 + d1),
+        th + s * (a2 + 2.0 * b2 + 2.0 * c2 + d2),
+        g + s * (a3 + 2.0 * b3 + 2.0 * c3 + d3),
+        u + s * (a4 + 2.0 * b4 + 2.0 * c4 + d4),
+        thd + s * (a5 + 2.0 * b5 + 2.0 * c5 + d5),
+        gd + s * (a6 + 2.0 * b6 + 2.0 * c6 + d6),
+        w + s * (a7 + 2.0 * b7 + 2.0 * c7 + d7),
+    )
+
+
+@njit(cache=True)
+def deriv_batch(X, P, C, T1, T2):
+    """State derivatives ``(7, N)`` of a batch: the compiled twin of :func:`models.rhs`."""
+    N = X.shape[1]
+    out = np.empty((7, N))
+    for k in range(N):
+        cst = _constants(P, k)
+        r = _deriv(X[2, k], X[3, k], X[4, k], X[5, k], X[6, k], cst, C[k], T1[k], T2[k])
+        for i in range(7):
+            out[i, k] = r[i]
+    return out
+
+
+@njit(cache=True)
+def energy_batch(X, P):
+    """Total energy ``(N,)`` of a batch: the compiled twin of :func:`models.total_energy`."""
+    N = X.shape[1]
+    out = np.empty(N)
+    for k in range(N):
+        out[k] = _energy(X[3, k], X[4, k], X[5, k], X[6, k], _constants(P, k))
+    return out
+
+
+@njit(cache=True)
+def open_loop(X0, P, C, T1, T2, h, n):
+    """``n`` RK4 steps of ``h`` for every case; returns final states, ``E0`` and max ``|E - E0 - W|``."""
+    N = X0.shape[1]
+    final = np.empty((7, N))
+    e0 = np.empty(N)
+    drift = np.zeros(N)
+    for k in range(N):
+        cst = _constants(P, k)
+        x, y, th, g, u, thd, gd = X0[0, k], X0[1, k], X0[2, k], X0[3, k], X0[4, k], X0[5, k], X0[6, k]
+        w = 0.0
+        E0 = _energy(g, u, thd, gd, cst)
+        e0[k] = E0
+        worst = 0.0
+        for _ in range(n):
+            x, y, th, g, u, thd, gd, w = _rk4(x, y, th, g, u, thd, gd, w, h, cst, C[k], T1[k], T2[k])
+            d = abs(_energy(g, u, thd, gd, cst) - w - E0)
+            if d > worst:
+                worst = d
+            if not math.isfinite(d):
+                worst = math.nan
+                break
+        drift[k] = worst
+        final[0, k], final[1, k], final[2, k], final[3, k] = x, y, th, g
+        final[4, k], final[5, k], final[6, k] = u, thd, gd
+    return final, e0, drift

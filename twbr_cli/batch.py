@@ -1,0 +1,265 @@
+r"""Batch simulation: many cases stepped at once with fixed-step RK4.
+
+The single-case paths (:func:`twbr_cli.simulate.simulate_open_loop`, and
+``control.simulate_closed_loop``) integrate one case with ``solve_ivp`` to tight tolerances.
+A sweep needs thousands of cases, so this module steps a whole batch with the classical
+fourth-order Runge-Kutta method at a fixed step ``h``:
+
+* **open loop**: ``h = dt`` (a constant torque may be applied);
+* **closed loop**: the controller samples the state every ``dt = 1 / rate_hz`` (zero-order
+  hold, exactly as in the single-case path) and the plant is advanced by ``substeps`` RK4
+  steps of ``h = dt / substeps`` between samples. The torque is constant over each sample
+  interval, so the right-hand side is smooth inside it and RK4 keeps its fourth order.
+
+Two backends compute the same thing:
+
+``"numpy"``
+    The batch is an array dimension (states ``(7, N)``, parameters ``(N,)``) and every
+    evaluation calls :func:`twbr_cli.models.rhs` and ``control.control_step`` themselves:
+    no second copy of the physics. It handles every controller option.
+``"numba"``
+    One compiled loop per case over the whole time span, the state held in registers.
+    Its right-hand side (:func:`_deriv`) and controller are a second transcription of
+    :mod:`twbr_cli.models` and :mod:`twbr_cli.control`; ``tests/test_batch.py`` holds them to
+    those modules at random states to ``1e-12`` and holds the two backends to each other,
+    so no unchecked physics enters. The control-affine coefficients are probed from the
+    compiled model exactly as :func:`twbr_cli.models.control_affine_terms` probes the numpy
+    one.
+
+``"auto"`` picks numba: measured on this project's 2-core machine (``benchmarks/run.py``)
+it steps ~20x more cases per second than the numpy backend, because numpy spends its time
+allocating and sweeping ~60 temporary arrays per right-hand side while the compiled loop does
+~80 flops and 4 sin/cos per right-hand side in registers.
+
+Work-energy bookkeeping: the motors' work ``W = int tau1 (phi1dot - gdot) + tau2 (phi2dot - gdot) dt``
+is integrated as an eighth state by the same RK4 stages, so ``E(t) - E0 - W(t)`` is the
+work-energy residual of the batch run (zero to integration accuracy for an MM plant).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from . import models
+from .models import Model
+from .params import PARAM_KEYS, RobotParams
+from .state import N_STATE, Idx
+
+BACKENDS: tuple[str, ...] = ("auto", "numpy", "numba")
+
+#: Gamma threshold [rad] of the pass/fail "balanced" criterion (|gamma| < 0.01 at the end).
+BALANCE_TOL = 0.01
+#: Start [s] of the window over which the yaw-rate tracking error is measured.
+TRACK_FROM = 5.0
+
+#: Metrics of an open-loop batch run, one value per case.
+OPEN_LOOP_METRICS: tuple[str, ...] = ("energy_initial", "energy_max_abs_drift", "energy_max_rel_drift")
+#: Metrics of a closed-loop batch run, one value per case (names as ``control.closed_loop_metrics``).
+CLOSED_LOOP_METRICS: tuple[str, ...] = (
+    "final_abs_gamma", "settle_time_gamma", "max_abs_thetadot_error", "rms_thetadot_error",
+    "peak_abs_tau1", "peak_abs_tau2", "torque_total_variation_per_s", "work_energy_residual",
+    "balanced",
+)
+
+
+@dataclass
+class BatchResult:
+    """Outcome of a batch run.
+
+    Attributes
+    ----------
+    final_states : ndarray, shape (7, N)
+        State of every case at ``t_end`` (NaN where a case diverged).
+    metrics : dict of ndarray (N,)
+        Per-case metrics (:data:`OPEN_LOOP_METRICS` or :data:`CLOSED_LOOP_METRICS`).
+    t_end, dt : float
+        Simulated span and sample (control) period [s].
+    substeps : int
+        RK4 steps per sample period.
+    backend : str
+        The backend that ran (``"numpy"`` or ``"numba"``).
+    """
+
+    final_states: np.ndarray
+    metrics: dict[str, np.ndarray]
+    t_end: float
+    dt: float
+    substeps: int
+    backend: str
+    finite: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+
+    @property
+    def n_cases(self) -> int:
+        return int(self.final_states.shape[1])
+
+    @property
+    def rk4_steps(self) -> int:
+        """RK4 steps taken in total (all cases)."""
+        return self.n_cases * n_samples(self.t_end, self.dt) * self.substeps
+
+
+def n_samples(t_end: float, dt: float) -> int:
+    """Number of sample periods in ``[0, t_end]``; ``t_end`` must be a multiple of ``dt``."""
+    n = int(round(t_end / dt))
+    if n < 1 or abs(n * dt - t_end) > 1e-9 * max(t_end, 1.0):
+        raise ValueError(f"t_end ({t_end}) must be a positive multiple of the step dt ({dt})")
+    return n
+
+
+def pack_params(p: RobotParams, n: int) -> np.ndarray:
+    """Parameters as an array ``(11, n)`` in :data:`~twbr_cli.params.PARAM_KEYS` order."""
+    return np.array([np.broadcast_to(np.asarray(getattr(p, k), float), (n,)) for k in PARAM_KEYS])
+
+
+def _batch_states(x0: np.ndarray) -> np.ndarray:
+    x0 = np.array(x0, dtype=float)
+    if x0.ndim == 1:
+        x0 = x0[:, None]
+    if x0.ndim != 2 or x0.shape[0] != N_STATE:
+        raise ValueError(f"x0 must have shape (7, N), got {x0.shape}")
+    return x0
+
+
+def _coupling_array(model: Model | str | Any, n: int) -> np.ndarray:
+    if isinstance(model, (Model, str)):
+        return np.full(n, models.as_model(model).coupling)
+    return np.broadcast_to(np.asarray(model, float), (n,)).copy()
+
+
+def _resolve_backend(backend: str) -> str:
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    if backend == "auto":
+        return "numba" if _numba_available() else "numpy"
+    return backend
+
+
+def _numba_available() -> bool:
+    try:
+        import numba  # noqa: F401
+    except ImportError:  # pragma: no cover - numba is a dependency
+        return False
+    return True
+
+
+# --------------------------------------------------------------------------------------
+# numpy backend: the batch as an array dimension, physics from models.py / control.py
+# --------------------------------------------------------------------------------------
+
+
+def _rk4_numpy(x: np.ndarray, h: float, p: RobotParams, tau: tuple[Any, Any], c: np.ndarray) -> np.ndarray:
+    """One RK4 step of ``[state; W]`` (8, N) with :func:`models.rhs` and the motor power."""
+
+    def f(y: np.ndarray) -> np.ndarray:
+        s = y[:N_STATE]
+        return np.concatenate([models.rhs(0.0, s, p, tau, c), models.motor_power(s, p, tau[0], tau[1])[None]])
+
+    k1 = f(x)
+    k2 = f(x + 0.5 * h * k1)
+    k3 = f(x + 0.5 * h * k2)
+    k4 = f(x + h * k3)
+    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def _open_loop_numpy(c, p, x0, tau, dt, n):
+    N = x0.shape[1]
+    tau = (np.broadcast_to(np.asarray(tau[0], float), (N,)), np.broadcast_to(np.asarray(tau[1], float), (N,)))
+    y = np.vstack([x0, np.zeros((1, N))])
+    e0 = models.total_energy(x0, p)
+    drift = np.zeros(N)
+    with np.errstate(all="ignore"):
+        for _ in range(n):
+            y = _rk4_numpy(y, dt, p, tau, c)
+            drift = np.fmax(drift, np.abs(models.total_energy(y[:N_STATE], p) - y[N_STATE] - e0))
+    return y[:N_STATE], e0, drift
+
+
+# --------------------------------------------------------------------------------------
+# numba backend
+# --------------------------------------------------------------------------------------
+
+_KERNELS: dict[str, Any] = {}
+
+
+def _kernels() -> dict[str, Any]:
+    """Compile (or load from numba's on-disk cache) the numba kernels, once per process."""
+    if not _KERNELS:
+        from . import _batch_numba
+
+        _KERNELS.update(
+            deriv=_batch_numba.deriv_batch,
+            open_loop=_batch_numba.open_loop,
+            consts=_batch_numba.plant_constants,
+        )
+    return _KERNELS
+
+
+def simulate_open_loop_batch(
+    model: Model | str | Any,
+    params: RobotParams,
+    x0: np.ndarray,
+    t_end: float,
+    dt: float,
+    tau: tuple[Any, Any] = (0.0, 0.0),
+    backend: str = "auto",
+) -> BatchResult:
+    """Open-loop (constant-torque) response of N cases by fixed-step RK4.
+
+    Parameters
+    ----------
+    model : Model, str, or array (N,)
+        MM or CM for all cases, or the coupling factor ``c`` per case (1: MM, 0: CM).
+    params : RobotParams
+        Fields may be arrays ``(N,)``.
+    x0 : ndarray, shape (7, N) or (7,)
+        Initial states, component first.
+    t_end, dt : float
+        Span and RK4 step [s]; ``t_end`` a multiple of ``dt``.
+    tau : (float or ndarray, float or ndarray)
+        Constant torques ``(tau1, tau2)`` [N m].
+    backend : {"auto", "numpy", "numba"}
+
+    Returns
+    -------
+    BatchResult
+        With :data:`OPEN_LOOP_METRICS`: the initial energy [J] and the largest
+        ``|E(t) - E0 - W(t)|`` over the RK4 steps (``W`` the motors' work; zero with no torque).
+    """
+    x0 = _batch_states(x0)
+    N = x0.shape[1]
+    n = n_samples(t_end, dt)
+    c = _coupling_array(model, N)
+    backend = _resolve_backend(backend)
+    if backend == "numpy":
+        final, e0, drift = _open_loop_numpy(c, params, x0, tau, dt, n)
+    else:
+        k = _kernels()
+        P = pack_params(params, N)
+        t1 = np.broadcast_to(np.asarray(tau[0], float), (N,)).copy()
+        t2 = np.broadcast_to(np.asarray(tau[1], float), (N,)).copy()
+        final, e0, drift = k["open_loop"](np.ascontiguousarray(x0), P, c, t1, t2, float(dt), int(n))
+    metrics = {
+        "energy_initial": e0,
+        "energy_max_abs_drift": drift,
+        "energy_max_rel_drift": drift / np.abs(e0),
+    }
+    return BatchResult(final, metrics, float(t_end), float(dt), 1, backend, np.all(np.isfinite(final), axis=0))
+
+
+def rhs_batch(state: np.ndarray, params: RobotParams, tau1: Any, tau2: Any, model: Model | str | Any) -> np.ndarray:
+    """The compiled right-hand side over a batch, ``(7, N)``: for testing against :func:`models.rhs`."""
+    state = _batch_states(state)
+    N = state.shape[1]
+    k = _kernels()
+    return k["deriv"](
+        np.ascontiguousarray(state), pack_params(params, N), _coupling_array(model, N),
+        np.broadcast_to(np.asarray(tau1, float), (N,)).copy(), np.broadcast_to(np.asarray(tau2, float), (N,)).copy(),
+    )
+
+
+def _isclose_multiple(a: float, b: float) -> bool:
+    return math.isclose(a / b, round(a / b), rel_tol=0, abs_tol=1e-9)
