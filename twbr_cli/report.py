@@ -1,0 +1,208 @@
+"""HTML reports: the open-loop study (one scenario) and the index of ``reports/``.
+
+Templates are package data (``twbr_cli/templates``), rendered by jinja2 with autoescape
+on; the stylesheet and every figure are inlined, so a report opens from disk with no
+network. The "paper vs this run" numbers are computed here from the scenario's own
+parameters (never typed in): ours, the paper's eq. (14) wheel convention, Table 5's
+literal ``I_1w``, and the hypothesis ``h = 0.25 m``.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import math
+import platform
+import time
+from typing import TYPE_CHECKING, Any
+
+import jinja2
+import numpy as np
+
+from . import __version__, errata, models
+from .params import PARAM_DOC, PARAM_KEYS, RobotParams
+from .state import STATE_LABELS, STATE_UNITS
+
+if TYPE_CHECKING:
+    from .runner import IndexEntry, ScenarioResult
+    from .scenario import Scenario
+
+#: The paper prints energies to 0.01 J: a difference within half of that is a match.
+PRINT_ROUNDING_J = 0.005
+#: A computed variant within this of the paper's number is taken to explain it.
+EXPLAINS_J = 0.02
+#: The chassis height that reproduces the paper's printed energies (a hypothesis).
+H_HYPOTHESIS = 0.25
+
+PAPER_LABELS = {
+    "initial_kinetic": "initial kinetic energy T0",
+    "initial_potential": "initial potential energy U0",
+    "initial_total": "initial total energy E0",
+}
+
+_env = jinja2.Environment(
+    loader=jinja2.PackageLoader("twbr_cli", "templates"),
+    autoescape=jinja2.select_autoescape(["html", "xml"], default_for_string=True),
+    undefined=jinja2.StrictUndefined,
+    trim_blocks=True,
+    lstrip_blocks=True,
+)
+
+
+def _fmt(value: Any, digits: int = 6) -> str:
+    if isinstance(value, (float, np.floating)):
+        if value == 0:
+            return "0"
+        if math.isinf(value):
+            return "inf"
+        return f"{value:.{digits}g}"
+    return str(value)
+
+
+_env.filters["g"] = _fmt
+_env.filters["e"] = lambda v, d=3: f"{v:.{d}e}"
+_env.filters["f"] = lambda v, d=3: f"{v:.{d}f}"
+
+
+def versions() -> dict[str, str]:
+    """Versions of twbr and the numerical stack this run used."""
+    import matplotlib
+    import scipy
+
+    return {"twbr": __version__, "numpy": np.__version__, "scipy": scipy.__version__,
+            "matplotlib": matplotlib.__version__, "python": platform.python_version()}
+
+
+def _energies(p: RobotParams, x0: np.ndarray) -> dict[str, float]:
+    t, u = float(models.kinetic_energy(x0, p)), float(models.potential_energy(x0, p))
+    return {"initial_kinetic": t, "initial_potential": u, "initial_total": t + u}
+
+
+def _is_disc(p: RobotParams) -> bool:
+    return math.isclose(p.I_1w, 0.5 * p.m_w * p.r_w**2, rel_tol=1e-9)
+
+
+def paper_comparison(scenario: Scenario) -> list[dict[str, Any]]:
+    """Rows of the "paper vs this run" table, one per number the scenario's ``paper:`` lists.
+
+    Each row: ``key, label, paper, ours, difference, status`` (``matches`` within the
+    paper's print rounding, ``explained`` when a computed cause accounts for it,
+    ``unexplained`` otherwise), ``explanation``, and the hypothesis value
+    (``h = 0.25 m``, with the scenario's wheel convention).
+    """
+    if not scenario.paper:
+        return []
+    p, x0 = scenario.params, scenario.x0
+    ours = _energies(p, x0)
+    disc = _is_disc(p)
+    as_eq14 = _energies(p.with_disc_wheels(), x0)
+    as_table5 = _energies(p.replace(I_1w=RobotParams.table5().I_1w), x0)
+    hyp = _energies(p.replace(h=H_HYPOTHESIS), x0)
+    hyp_eq14 = _energies(p.with_disc_wheels().replace(h=H_HYPOTHESIS), x0)
+    rows = []
+    status_of: dict[str, str] = {}
+    for key in ("initial_kinetic", "initial_potential", "initial_total"):
+        if key not in scenario.paper:
+            continue
+        paper = scenario.paper[key]
+        diff = ours[key] - paper
+        hyp_note = (f" Hypothesis (not confirmed by the paper): h = {H_HYPOTHESIS} m instead of "
+                    f"{p.h:g} m gives {hyp_eq14[key]:.3f} J with eq. (14)'s wheels, the paper's number "
+                    f"truncated to two decimals.")
+        if abs(diff) <= PRINT_ROUNDING_J:
+            status, text = "matches", "Agrees within the paper's print rounding (0.005 J)."
+        elif key == "initial_kinetic":
+            if disc and abs(diff) <= EXPLAINS_J:
+                status = "explained"
+                text = (f"This scenario uses eq. (14)'s convention I_1w = m_w r_w²/2 = {p.I_1w:.4f} kg m², "
+                        f"and T0 agrees to {abs(diff):.3f} J; with Table 5's I_1w = 0.009 kg m² it would be "
+                        f"{as_table5[key]:.2f} J. The {abs(diff):.3f} J left is more than the print rounding."
+                        + hyp_note)
+            elif not disc and abs(as_eq14[key] - paper) <= EXPLAINS_J:
+                status = "explained"
+                text = (f"This scenario takes Table 5's I_1w = {p.I_1w:g} kg m² literally; the paper's T0 "
+                        f"is eq. (14)'s convention I_1w = m_w r_w²/2, which gives {as_eq14[key]:.3f} J "
+                        "(scenario paper-open-loop). A different robot, so a different energy." + hyp_note)
+            else:
+                status, text = "unexplained", "No computed variant accounts for the difference." + hyp_note
+        elif key == "initial_potential":
+            status = "unexplained"
+            text = (f"Eq. (12) with this scenario's m_ch = {p.m_ch:g} kg, g = {p.g:g} m/s², h = {p.h:g} m and "
+                    f"gamma0 = {x0[3]:.4f} rad gives m_ch g h (1 + cos gamma0) = {ours[key]:.3f} J; the wheel "
+                    "inertia does not enter U, and no cause is confirmed." + hyp_note)
+        else:
+            parts = [status_of.get("initial_kinetic", "unexplained"), status_of.get("initial_potential", "unexplained")]
+            status = "explained" if all(s in ("matches", "explained") for s in parts) else "unexplained"
+            text = ("The sum of the two rows above: " + (
+                "both are accounted for." if status == "explained"
+                else "it inherits the unexplained potential energy (and any kinetic difference).") + hyp_note)
+        status_of[key] = status
+        rows.append({
+            "key": key, "label": PAPER_LABELS[key], "paper": paper, "ours": ours[key], "difference": diff,
+            "status": status, "explanation": text,
+            "hypothesis_h": hyp[key], "hypothesis_h_eq14": hyp_eq14[key],
+        })
+    return rows
+
+
+def _param_rows(result: ScenarioResult) -> list[dict[str, Any]]:
+    base = result.scenario.params
+    rows = []
+    for key in PARAM_KEYS:
+        unit, meaning = PARAM_DOC[key]
+        per_case = {c.case_id: getattr(c.case.params, key) for c in result.cases
+                    if getattr(c.case.params, key) != getattr(base, key)}
+        rows.append({"key": key, "value": getattr(base, key), "unit": unit, "meaning": meaning,
+                     "overrides": per_case})
+    return rows
+
+
+def _state_rows(result: ScenarioResult) -> list[dict[str, Any]]:
+    x0 = result.scenario.x0
+    rows = []
+    for i, key in enumerate(STATE_LABELS):
+        per_case = {c.case_id: float(c.case.x0[i]) for c in result.cases if c.case.x0[i] != x0[i]}
+        rows.append({"key": key, "value": float(x0[i]), "unit": STATE_UNITS[key], "overrides": per_case})
+    return rows
+
+
+def render_open_loop(result: ScenarioResult, paper_rows: list[dict[str, Any]], fig_format: str = "png") -> str:
+    """The open-loop report of one scenario, as a self-contained HTML string."""
+    from . import figures
+
+    start = time.perf_counter()
+    drawn = {
+        "fig4": figures.embed(figures.fig4_path(result.cases), fig_format),
+        "fig5": figures.embed(figures.fig5_panels(result.cases), fig_format),
+        "fig6": figures.embed(figures.fig6_energy(result.cases), fig_format),
+    }
+    result.seconds["figures"] = time.perf_counter() - start
+    s = result.scenario
+    models_present = {c.model for c in result.cases}
+    return _env.get_template("open_loop.html").render(
+        s=s,
+        result=result,
+        cases=result.cases,
+        both_models=models_present == {models.Model.MODIFIED, models.Model.CONVENTIONAL},
+        figs=drawn,
+        fig_format=fig_format,
+        colours={m.short: c for m, c in figures.MODEL_COLOURS.items()},
+        paper_rows=paper_rows,
+        param_rows=_param_rows(result),
+        state_rows=_state_rows(result),
+        errata=errata.ERRATA,
+        versions=versions(),
+        generated=_dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        css=_env.loader.get_source(_env, "style.css")[0],
+        drift_floor=figures.DRIFT_FLOOR,
+    )
+
+
+def render_index(entries: list[IndexEntry]) -> str:
+    """``reports/index.html``: one line per report with its pass/fail state."""
+    return _env.get_template("index.html").render(
+        entries=entries,
+        all_passed=all(e.passed for e in entries),
+        versions=versions(),
+        generated=_dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        css=_env.loader.get_source(_env, "style.css")[0],
+    )
