@@ -531,6 +531,18 @@ METRIC_KEYS: tuple[str, ...] = (
 )
 
 
+def turn_centre(state: np.ndarray) -> np.ndarray:
+    """Centre ``(x_c, y_c)`` [m] of the circle the robot is tracing at this state.
+
+    ``(x - R sin theta, y + R cos theta)`` with the signed radius ``R = u / thetadot``
+    (positive thetadot turns left, counter-clockwise); shape ``(2,)`` or ``(2, N)``.
+    """
+    state = np.asarray(state, dtype=float)
+    radius = state[Idx.u] / state[Idx.theta_dot]
+    th = state[Idx.theta]
+    return np.array([state[Idx.x] - radius * np.sin(th), state[Idx.y] + radius * np.cos(th)])
+
+
 def settle_time(t: np.ndarray, value: np.ndarray, tol: float) -> float:
     """First time after which ``|value| < tol`` for the rest of the run; NaN if it never settles."""
     outside = np.abs(value) >= tol
