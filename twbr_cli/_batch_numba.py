@@ -161,3 +161,162 @@ def open_loop(X0, P, C, T1, T2, h, n):
         final[0, k], final[1, k], final[2, k], final[3, k] = x, y, th, g
         final[4, k], final[5, k], final[6, k] = u, thd, gd
     return final, e0, drift
+
+
+# ------------------------------------------------------------------------------ closed loop
+# A transcription of control.control_law / advance_controller_state (see control.py for the
+# derivation); the eq. (30) coefficients are probed from _speeds exactly as
+# models.control_affine_terms probes models.speed_derivatives.
+
+
+@njit(cache=True, inline="always")
+def _switch(s, phi):
+    if phi > 0.0:
+        v = s / phi
+        return min(1.0, max(-1.0, v))
+    if s > 0.0:
+        return 1.0
+    if s < 0.0:
+        return -1.0
+    return 0.0 * s  # NaN stays NaN, as np.sign
+
+
+@njit(cache=True, inline="always")
+def _control(th, g, u, thd, gd, xi, xi_d, u_d, th_d, cst, c, grav, G, k, thd_ref, g_ref, phi, limit):
+    """``(tau1, tau2, udot_d, s1, s2, s3)`` as :func:`control.control_law` (controller constants ``cst``)."""
+    sg = math.sin(g)
+    cg = math.cos(g)
+    ud0, _a, gdd0 = _speeds(sg, cg, 0.0, 0.0, 0.0, cst, c, 0.0, 0.0)
+    ud_th, _a, gdd_th = _speeds(sg, cg, 0.0, 1.0, 0.0, cst, c, 0.0, 0.0)
+    ud_gd, _a, gdd_gd = _speeds(sg, cg, 0.0, 0.0, 1.0, cst, c, 0.0, 0.0)
+    ud_tv, _a, gdd_tv = _speeds(sg, cg, 0.0, 0.0, 0.0, cst, c, 0.5, 0.5)
+    _a, thdd_u, _b = _speeds(sg, cg, 1.0, 1.0, 0.0, cst, c, 0.0, 0.0)
+    _a, thdd_g, _b = _speeds(sg, cg, 0.0, 1.0, 1.0, cst, c, 0.0, 0.0)
+    _a, thdd_tw, _b = _speeds(sg, cg, 0.0, 0.0, 0.0, cst, c, 0.5, -0.5)
+    L_u, P_u, X_u, F_u = ud_th - ud0, ud_gd - ud0, ud_tv - ud0, ud0 / grav
+    L_g, P_g, X_g, F_g = gdd_th - gdd0, gdd_gd - gdd0, gdd_tv - gdd0, gdd0 / grav
+    L_t, P_t, X_t = thdd_u, thdd_g, thdd_tw
+    b = X_g / X_u
+    a_th = L_g - b * L_u
+    a_gd = P_g - b * P_u
+    a_g = F_g - b * F_u
+    k1, k2, k3, k4, k5, k6, c1, c2, c3 = G[0, k], G[1, k], G[2, k], G[3, k], G[4, k], G[5, k], G[6, k], G[7, k], G[8, k]
+    e1 = th - th_d
+    e2 = thd - thd_ref
+    e3 = xi - xi_d
+    e4 = u - u_d
+    e5 = g - g_ref
+    e6 = gd
+    s1 = e4 + c1 * e3
+    s2 = e6 + c2 * e5
+    s3 = e2 + c3 * e1
+    udot_d = (-a_th * thd**2 - a_gd * gd**2 - a_g * grav + 0.0 - c2 * e6 - k3 * _switch(s2, phi) - k4 * s2) / b
+    tau_v = (-L_u * thd**2 - P_u * gd**2 - F_u * grav + udot_d - c1 * e4 - k1 * _switch(s1, phi) - k2 * s1) / X_u
+    tau_w = (-L_t * thd * u - P_t * gd * thd + 0.0 - c3 * e2 - k5 * _switch(s3, phi) - k6 * s3) / X_t
+    tau1 = 0.5 * (tau_v + tau_w)
+    tau2 = 0.5 * (tau_v - tau_w)
+    if limit < math.inf:
+        tau1 = min(limit, max(-limit, tau1))
+        tau2 = min(limit, max(-limit, tau2))
+    return tau1, tau2, udot_d, s1, s2, s3
+
+
+@njit(cache=True)
+def control_batch(X, Z, Pc, Cc, G, thd_ref, g_ref, phi, limit):
+    """``(6, N)``: tau1, tau2, udot_d, s1, s2, s3 of :func:`_control` for a batch (testing twin)."""
+    N = X.shape[1]
+    out = np.empty((6, N))
+    for k in range(N):
+        cst = _constants(Pc, k)
+        r = _control(X[2, k], X[3, k], X[4, k], X[5, k], X[6, k], Z[0, k], Z[1, k], Z[2, k], Z[3, k],
+                     cst, Cc[k], Pc[7, k], G, k, thd_ref[k], g_ref[k], phi[k], limit[k])
+        for i in range(6):
+            out[i, k] = r[i]
+    return out
+
+
+#: Rows of the metric array closed_loop returns (batch.CLOSED_LOOP_METRICS order).
+N_CL_METRICS = 9
+
+
+@njit(cache=True)
+def closed_loop(X0, P, C, Pc, Cc, G, thd_ref, g_ref, phi, limit, dts, t_end, substeps,
+                balance_tol, track_from):
+    """Digital closed loop of every case: control at each sample, ``substeps`` RK4 steps between.
+
+    Returns the final states ``(7, N)`` and the metrics ``(9, N)`` in the order of
+    ``batch.CLOSED_LOOP_METRICS``, measured at every control sample.
+    """
+    N = X0.shape[1]
+    final = np.empty((7, N))
+    M = np.empty((N_CL_METRICS, N))
+    for k in range(N):
+        cst = _constants(P, k)
+        cstc = _constants(Pc, k)
+        grav = Pc[7, k]
+        dt = dts[k]
+        n = int(round(t_end / dt))
+        h = dt / substeps
+        x, y, th, g, u, thd, gd = X0[0, k], X0[1, k], X0[2, k], X0[3, k], X0[4, k], X0[5, k], X0[6, k]
+        w = 0.0
+        xi, xi_d, u_d, th_d = 0.0, 0.0, u, th
+        E0 = _energy(g, u, thd, gd, cst)
+        peak1 = 0.0
+        peak2 = 0.0
+        tv = 0.0
+        p1 = 0.0
+        p2 = 0.0
+        last_out = -1
+        err_max = 0.0
+        err_sq = 0.0
+        n_err = 0
+        resid = 0.0
+        ok = True
+        for j in range(n + 1):
+            t = j * dt
+            tau1, tau2, udot_d, s1, s2, s3 = _control(th, g, u, thd, gd, xi, xi_d, u_d, th_d, cstc, Cc[k], grav,
+                                                      G, k, thd_ref[k], g_ref[k], phi[k], limit[k])
+            if j < n:
+                peak1 = max(peak1, abs(tau1))
+                peak2 = max(peak2, abs(tau2))
+                if j > 0:
+                    tv += abs(tau1 - p1) + abs(tau2 - p2)
+                p1 = tau1
+                p2 = tau2
+            if not abs(g) < balance_tol:
+                last_out = j
+            if t >= track_from - 1e-12:
+                e = thd - thd_ref[k]
+                err_max = max(err_max, abs(e))
+                err_sq += e * e
+                n_err += 1
+            resid = max(resid, abs(_energy(g, u, thd, gd, cst) - E0 - w))
+            if j == n:
+                break
+            xi, xi_d, u_d, th_d = xi + dt * u, xi_d + dt * u_d, u_d + dt * udot_d, th_d + dt * thd_ref[k]
+            for _ in range(substeps):
+                x, y, th, g, u, thd, gd, w = _rk4(x, y, th, g, u, thd, gd, w, h, cst, C[k], tau1, tau2)
+            if not (math.isfinite(g) and math.isfinite(u) and math.isfinite(thd) and math.isfinite(gd)
+                    and math.isfinite(x) and math.isfinite(y) and math.isfinite(th)):
+                ok = False
+                break
+        final[0, k], final[1, k], final[2, k], final[3, k] = x, y, th, g
+        final[4, k], final[5, k], final[6, k] = u, thd, gd
+        if not ok:
+            for i in range(N_CL_METRICS):
+                M[i, k] = math.nan
+            M[8, k] = 0.0
+            continue
+        M[0, k] = abs(g)
+        if last_out == n:
+            M[1, k] = math.nan
+        else:
+            M[1, k] = (last_out + 1) * dt
+        M[2, k] = err_max if n_err else math.nan
+        M[3, k] = math.sqrt(err_sq / n_err) if n_err else math.nan
+        M[4, k] = peak1
+        M[5, k] = peak2
+        M[6, k] = tv / (n * dt)
+        M[7, k] = resid
+        M[8, k] = 1.0 if abs(g) < balance_tol else 0.0
+    return final, M

@@ -60,7 +60,7 @@ TRACK_FROM = 5.0
 OPEN_LOOP_METRICS: tuple[str, ...] = ("energy_initial", "energy_max_abs_drift", "energy_max_rel_drift")
 #: Metrics of a closed-loop batch run, one value per case (names as ``control.closed_loop_metrics``).
 CLOSED_LOOP_METRICS: tuple[str, ...] = (
-    "final_abs_gamma", "settle_time_gamma", "max_abs_thetadot_error", "rms_thetadot_error",
+    "final_abs_gamma", "settle_time_gamma", "max_abs_theta_dot_error", "rms_theta_dot_error",
     "peak_abs_tau1", "peak_abs_tau2", "torque_total_variation_per_s", "work_energy_residual",
     "balanced",
 )
@@ -194,6 +194,9 @@ def _kernels() -> dict[str, Any]:
             deriv=_batch_numba.deriv_batch,
             open_loop=_batch_numba.open_loop,
             consts=_batch_numba.plant_constants,
+            control=_batch_numba.control_batch,
+            closed_loop=_batch_numba.closed_loop,
+            energy=_batch_numba.energy_batch,
         )
     return _KERNELS
 
@@ -261,5 +264,144 @@ def rhs_batch(state: np.ndarray, params: RobotParams, tau1: Any, tau2: Any, mode
     )
 
 
-def _isclose_multiple(a: float, b: float) -> bool:
-    return math.isclose(a / b, round(a / b), rel_tol=0, abs_tol=1e-9)
+def _per_case(value: Any, n: int, none: float) -> np.ndarray:
+    if value is None:
+        return np.full(n, none)
+    return np.broadcast_to(np.asarray(value, float), (n,)).copy()
+
+
+def _gains_array(gains: Any, n: int) -> np.ndarray:
+    from .control import GAIN_KEYS
+
+    return np.array([np.broadcast_to(np.asarray(getattr(gains, k), float), (n,)) for k in GAIN_KEYS])
+
+
+def control_batch(x: np.ndarray, z: np.ndarray, config: Any) -> np.ndarray:
+    """The compiled control law over a batch, ``(6, N)``: tau1, tau2, udot_d, s1, s2, s3.
+
+    For testing against :func:`control.control_law`.
+    """
+    x = _batch_states(x)
+    N = x.shape[1]
+    k = _kernels()
+    return k["control"](
+        np.ascontiguousarray(x), np.ascontiguousarray(np.asarray(z, float)), pack_params(config.params, N),
+        _coupling_array(config.model, N), _gains_array(config.gains, N), _per_case(config.theta_dot_d, N, 0.0),
+        _per_case(config.gamma_d, N, 0.0), _per_case(config.boundary_layer, N, 0.0),
+        _per_case(config.torque_limit, N, math.inf),
+    )
+
+
+def simulate_closed_loop_batch(
+    plant_model: Model | str | Any,
+    plant_params: RobotParams,
+    x0: np.ndarray,
+    config: Any,
+    t_end: float,
+    substeps: int = 1,
+    backend: str = "auto",
+) -> BatchResult:
+    """Digital sliding-mode closed loop of N cases, as ``control.simulate_closed_loop`` per case.
+
+    Parameters
+    ----------
+    plant_model : Model, str, or array (N,)
+        The plant's equations (or coupling factor per case).
+    plant_params : RobotParams
+        The plant's parameters; fields may be arrays ``(N,)``.
+    x0 : ndarray, shape (7, N)
+    config : control.ControllerConfig
+        The controller's own model and parameters (separate from the plant's), gains and
+        options; any numeric field may hold an array ``(N,)``; ``rate_hz`` is one number.
+    t_end : float
+        Span [s], a whole number of control periods.
+    substeps : int
+        RK4 steps per control period.
+    backend : {"auto", "numpy", "numba"}
+
+    Returns
+    -------
+    BatchResult
+        With :data:`CLOSED_LOOP_METRICS` (names and meaning as ``control.closed_loop_metrics``,
+        measured at every control sample instead of at output samples). A case whose state
+        leaves the finite numbers gets NaN metrics and ``balanced = 0``.
+    """
+    x0 = _batch_states(x0)
+    N = x0.shape[1]
+    dt = 1.0 / float(config.rate_hz)
+    n = n_samples(t_end, dt)
+    if int(substeps) != substeps or substeps < 1:
+        raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+    backend = _resolve_backend(backend)
+    c = _coupling_array(plant_model, N)
+    if backend == "numpy":
+        final, M = _closed_loop_numpy(c, plant_params, x0, config, dt, n, int(substeps))
+    else:
+        k = _kernels()
+        final, M = k["closed_loop"](
+            np.ascontiguousarray(x0), pack_params(plant_params, N), c, pack_params(config.params, N),
+            _coupling_array(config.model, N), _gains_array(config.gains, N), _per_case(config.theta_dot_d, N, 0.0),
+            _per_case(config.gamma_d, N, 0.0), _per_case(config.boundary_layer, N, 0.0),
+            _per_case(config.torque_limit, N, math.inf), np.full(N, dt), float(t_end), int(substeps),
+            BALANCE_TOL, TRACK_FROM,
+        )
+    metrics = {name: M[i] for i, name in enumerate(CLOSED_LOOP_METRICS)}
+    return BatchResult(final, metrics, float(t_end), dt, int(substeps), backend, np.all(np.isfinite(final), axis=0))
+
+
+def _closed_loop_numpy(c, plant_params, x0, config, dt, n, substeps):
+    """The closed loop with control.py's own functions over the batch (the reference backend)."""
+    from . import control
+
+    N = x0.shape[1]
+    x = x0.copy()
+    z = control.initial_controller_state(x, config)
+    w = np.zeros(N)
+    e0 = models.total_energy(x, plant_params)
+    thd_ref = _per_case(config.theta_dot_d, N, 0.0)
+    peak1 = np.zeros(N)
+    peak2 = np.zeros(N)
+    tv = np.zeros(N)
+    prev = None
+    last_out = np.full(N, -1)
+    err_max = np.zeros(N)
+    err_sq = np.zeros(N)
+    n_err = 0
+    resid = np.zeros(N)
+    alive = np.ones(N, bool)
+    with np.errstate(all="ignore"):
+        for j in range(n + 1):
+            t = j * dt
+            out = control.control_law(x, z, config)
+            tau1 = np.broadcast_to(out.tau1, (N,))
+            tau2 = np.broadcast_to(out.tau2, (N,))
+            if j < n:
+                peak1 = np.fmax(peak1, np.abs(tau1))
+                peak2 = np.fmax(peak2, np.abs(tau2))
+                if prev is not None:
+                    tv = tv + np.abs(tau1 - prev[0]) + np.abs(tau2 - prev[1])
+                prev = (tau1, tau2)
+            last_out = np.where(~(np.abs(x[Idx.gamma]) < BALANCE_TOL), j, last_out)
+            if t >= TRACK_FROM - 1e-12:
+                e = x[Idx.theta_dot] - thd_ref
+                err_max = np.fmax(err_max, np.abs(e))
+                err_sq = err_sq + e * e
+                n_err += 1
+            resid = np.fmax(resid, np.abs(models.total_energy(x, plant_params) - e0 - w))
+            if j == n:
+                break
+            z = control.advance_controller_state(x, z, out.udot_d, config)
+            x, w = control.plant_step(x, tau1, tau2, dt, c, plant_params, substeps, w)
+            alive &= np.all(np.isfinite(x), axis=0)
+    g = x[Idx.gamma]
+    M = np.array([
+        np.abs(g),
+        np.where(last_out == n, np.nan, (last_out + 1) * dt),
+        err_max if n_err else np.full(N, np.nan),
+        np.sqrt(err_sq / n_err) if n_err else np.full(N, np.nan),
+        peak1, peak2, tv / (n * dt), resid,
+        (np.abs(g) < BALANCE_TOL).astype(float),
+    ])
+    M[:, ~alive] = np.nan
+    M[8, ~alive] = 0.0
+    return x, M
