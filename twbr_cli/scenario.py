@@ -156,8 +156,17 @@ def _join(path: str, key: str | int) -> str:
     return f"{path}.{key}" if path else key
 
 
-def _locate(node: yaml.Node, path: str, problems: _Problems, constructor: yaml.SafeLoader) -> _Node:
-    line = node.start_mark.line + 1
+_COLLECTION_TAGS = {yaml.MappingNode: "tag:yaml.org,2002:map", yaml.SequenceNode: "tag:yaml.org,2002:seq"}
+
+
+def _locate(node: yaml.Node, path: str, problems: _Problems, constructor: yaml.SafeLoader,
+            line: int | None = None) -> _Node:
+    """Convert a composed node, keeping lines; ``line`` is the line of the key that holds it."""
+    line = line or node.start_mark.line + 1
+    expected_tag = _COLLECTION_TAGS.get(type(node))
+    if expected_tag is not None and node.tag != expected_tag:
+        problems.add(line, path, f"unsupported YAML tag {node.tag}")
+        return _Node(None, line, path)
     if isinstance(node, yaml.MappingNode):
         out: dict[str, _Node] = {}
         for key_node, value_node in node.value:
@@ -169,7 +178,7 @@ def _locate(node: yaml.Node, path: str, problems: _Problems, constructor: yaml.S
             if key in out:
                 problems.add(key_node.start_mark.line + 1, child, "duplicate key")
                 continue
-            out[key] = _locate(value_node, child, problems, constructor)
+            out[key] = _locate(value_node, child, problems, constructor, key_node.start_mark.line + 1)
         return _Node(out, line, path)
     if isinstance(node, yaml.SequenceNode):
         return _Node([_locate(n, _join(path, i), problems, constructor) for i, n in enumerate(node.value)], line, path)
