@@ -528,6 +528,7 @@ TRACKING_FROM = 5.0
 METRIC_KEYS: tuple[str, ...] = (
     "final_abs_gamma", "settle_time_gamma", "max_abs_theta_dot_error", "rms_theta_dot_error",
     "peak_abs_tau1", "peak_abs_tau2", "torque_total_variation_per_s", "work_energy_residual", "balanced",
+    "max_abs_heading_error", "final_abs_heading_error", "turn_centre_x", "turn_centre_y", "turn_radius",
 )
 
 
@@ -535,10 +536,13 @@ def turn_centre(state: np.ndarray) -> np.ndarray:
     """Centre ``(x_c, y_c)`` [m] of the circle the robot is tracing at this state.
 
     ``(x - R sin theta, y + R cos theta)`` with the signed radius ``R = u / thetadot``
-    (positive thetadot turns left, counter-clockwise); shape ``(2,)`` or ``(2, N)``.
+    (positive thetadot turns left, counter-clockwise); shape ``(2,)`` or ``(2, N)``; NaN when
+    ``thetadot = 0`` (a straight line has no centre).
     """
     state = np.asarray(state, dtype=float)
-    radius = state[Idx.u] / state[Idx.theta_dot]
+    thd = state[Idx.theta_dot]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        radius = np.where(thd != 0, state[Idx.u] / np.where(thd != 0, thd, 1.0), np.nan)
     th = state[Idx.theta]
     return np.array([state[Idx.x] - radius * np.sin(th), state[Idx.y] + radius * np.cos(th)])
 
@@ -566,7 +570,10 @@ def closed_loop_metrics(traj: Trajectory, config: ControllerConfig) -> dict[str,
         (``sum |tau_i[k+1] - tau_i[k]|`` over both wheels, per second) [N m/s], at the full
         control rate when the trajectory carries them, else from the output samples;
         ``work_energy_residual`` [J] (max over the run of ``|E - E0 - W|``); ``balanced``
-        (``|gamma(t_end)| < GAMMA_TOL``).
+        (``|gamma(t_end)| < GAMMA_TOL``). Beyond the issue's list, for the path: the heading
+        error ``theta - theta_d`` with ``theta_d = theta(0) + thetadot_d t`` (max over the run
+        and final) [rad], and the centre and radius of the circle the robot traces at
+        the end (:func:`turn_centre`) [m].
     """
     t = traj.t
     gamma = traj.states[Idx.gamma]
@@ -580,6 +587,8 @@ def closed_loop_metrics(traj: Trajectory, config: ControllerConfig) -> dict[str,
     else:
         tv = float(np.sum(np.abs(np.diff(ex["tau1"]))) + np.sum(np.abs(np.diff(ex["tau2"]))))
         peak1, peak2 = float(np.max(np.abs(ex["tau1"]))), float(np.max(np.abs(ex["tau2"])))
+    heading_error = traj.states[Idx.theta] - (traj.states[Idx.theta, 0] + config.theta_dot_d * (t - t[0]))
+    centre = turn_centre(traj.states[:, -1])
     return {
         "final_abs_gamma": float(abs(gamma[-1])),
         "settle_time_gamma": settle_time(t, gamma, GAMMA_TOL),
@@ -590,4 +599,9 @@ def closed_loop_metrics(traj: Trajectory, config: ControllerConfig) -> dict[str,
         "torque_total_variation_per_s": tv / duration if duration > 0 else math.nan,
         "work_energy_residual": float(np.max(np.abs(ex["work_energy_residual"]))),
         "balanced": bool(abs(gamma[-1]) < GAMMA_TOL),
+        "max_abs_heading_error": float(np.max(np.abs(heading_error))),
+        "final_abs_heading_error": float(abs(heading_error[-1])),
+        "turn_centre_x": float(centre[0]),
+        "turn_centre_y": float(centre[1]),
+        "turn_radius": float(np.hypot(*(centre - traj.states[:2, -1]))),
     }
