@@ -1,0 +1,163 @@
+"""Batch simulation: the compiled twins equal models.py / control.py, and batch runs agree
+with the single-case paths within the integrators' accuracy."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from twbr_cli import _batch_numba, batch, control, models
+from twbr_cli.params import RobotParams
+from twbr_cli.simulate import IntegrationSettings, simulate_open_loop
+
+P = RobotParams.eq14()
+
+
+def random_states(n: int, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    x = rng.normal(size=(7, n))
+    x[3] = rng.uniform(-np.pi, np.pi, n)
+    x[4] *= 3.0
+    return x
+
+
+def random_params(n: int, seed: int = 1) -> RobotParams:
+    rng = np.random.default_rng(seed)
+    return RobotParams(**{k: v * rng.uniform(0.5, 1.5, n) for k, v in P.as_dict().items()})
+
+
+@pytest.mark.parametrize("model", ["modified", "conventional"])
+def test_compiled_rhs_equals_models(model: str) -> None:
+    n = 500
+    x = random_states(n)
+    p = random_params(n)
+    rng = np.random.default_rng(2)
+    t1, t2 = rng.normal(size=n), rng.normal(size=n)
+    ref = models.rhs(0.0, x, p, (t1, t2), model)
+    got = batch.rhs_batch(x, p, t1, t2, model)
+    assert np.max(np.abs(got - ref) / (1.0 + np.abs(ref))) < 1e-12
+
+
+def test_compiled_energy_equals_models() -> None:
+    x = random_states(300)
+    p = random_params(300)
+    ref = models.total_energy(x, p)
+    got = _batch_numba.energy_batch(x, batch.pack_params(p, 300))
+    assert np.max(np.abs(got - ref) / np.abs(ref)) < 1e-12
+
+
+@pytest.mark.parametrize("model", ["modified", "conventional"])
+@pytest.mark.parametrize("options", [{}, {"boundary_layer": 0.05, "torque_limit": 2.0}])
+def test_compiled_controller_equals_control_law(model: str, options: dict) -> None:
+    n = 400
+    x = random_states(n, 3) * 0.5
+    z = np.random.default_rng(4).normal(size=(4, n))
+    gains = control.Gains(k1=np.linspace(1, 3, n), c2=np.linspace(0.1, 1, n))
+    cfg = control.ControllerConfig(model=model, params=random_params(n, 5), gains=gains,
+                                   theta_dot_d=np.linspace(-1, 1, n), **options)
+    ref = control.control_law(x, z, cfg)
+    got = batch.control_batch(x, z, cfg)
+    want = np.array([ref.tau1, ref.tau2, ref.udot_d, ref.s1, ref.s2, ref.s3])
+    assert np.max(np.abs(got - want) / (1.0 + np.abs(want))) < 1e-12
+
+
+def test_open_loop_backends_agree() -> None:
+    x0 = random_states(20, 6) * 0.5
+    c = np.array([1.0, 0.0] * 10)
+    a = batch.simulate_open_loop_batch(c, P, x0, 1.0, 1e-3, tau=(0.1, -0.2), backend="numpy")
+    b = batch.simulate_open_loop_batch(c, P, x0, 1.0, 1e-3, tau=(0.1, -0.2), backend="numba")
+    assert a.backend == "numpy" and b.backend == "numba"
+    assert np.max(np.abs(a.final_states - b.final_states)) < 1e-10
+    assert np.allclose(a.metrics["energy_max_abs_drift"], b.metrics["energy_max_abs_drift"], rtol=1e-6, atol=1e-12)
+
+
+@pytest.mark.parametrize("model", ["modified", "conventional"])
+def test_open_loop_batch_matches_solve_ivp(model: str) -> None:
+    """RK4 at h = 1 ms over 10 s of the paper's free response vs DOP853 at rtol 1e-12.
+
+    Measured: |x_batch - x_ivp| <= 4e-7 (MM and CM) and MM's energy drift 3e-8 J; the bound
+    2e-6 is RK4's global error at this step (it scales with h^4).
+    """
+    x0 = np.array([0, 0, 0, np.pi / 2, 4.0, np.pi / 5, np.pi / 10])
+    ref = simulate_open_loop(model, P, x0, IntegrationSettings(t_end=10.0, sample_dt=1e-3, rtol=1e-12, atol=1e-12))
+    got = batch.simulate_open_loop_batch(model, P, np.tile(x0[:, None], (1, 3)), 10.0, 1e-3)
+    assert np.max(np.abs(got.final_states - ref.final_state[:, None])) < 2e-6
+    drift_ref = np.max(np.abs(ref.energy - ref.energy[0]))
+    if model == "modified":
+        assert np.all(got.metrics["energy_max_abs_drift"] < 1e-6)
+    else:  # CM drifts by O(0.3 J), sampled at the same 1 ms steps: the batch sees the same drift
+        assert np.allclose(got.metrics["energy_max_abs_drift"], drift_ref, rtol=1e-3)
+
+
+def test_rk4_error_is_fourth_order() -> None:
+    x0 = np.array([0, 0, 0, np.pi / 2, 4.0, np.pi / 5, np.pi / 10])
+    ref = simulate_open_loop("MM", P, x0, IntegrationSettings(t_end=2.0, sample_dt=0.5, rtol=1e-13, atol=1e-13))
+    errs = [np.max(np.abs(batch.simulate_open_loop_batch("MM", P, x0, 2.0, h).final_states[:, 0] - ref.final_state))
+            for h in (4e-3, 2e-3)]
+    assert 10.0 < errs[0] / errs[1] < 22.0  # 2^4 = 16
+
+
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+def test_closed_loop_batch_matches_single_case(backend: str) -> None:
+    """Same ZOH + RK4 scheme as control.simulate_closed_loop, so equal to rounding (measured 5e-13)."""
+    x0s = np.array([[0, 0, 0, g, 0, 0, gd] for g, gd in ((np.pi / 4, 0.0), (-0.3, 0.5), (0.6, -1.0))]).T
+    cfg = control.ControllerConfig(model="MM", params=P)
+    settings = IntegrationSettings(t_end=6.0, sample_dt=0.01)
+    res = batch.simulate_closed_loop_batch("MM", P, x0s, cfg, 6.0, backend=backend)
+    for i in range(3):
+        tr = control.simulate_closed_loop("MM", P, x0s[:, i], cfg, settings)
+        m = control.closed_loop_metrics(tr, cfg)
+        assert np.max(np.abs(res.final_states[:, i] - tr.final_state)) < 1e-9
+        assert res.metrics["final_abs_gamma"][i] == pytest.approx(m["final_abs_gamma"], rel=1e-8, abs=1e-12)
+        assert res.metrics["peak_abs_tau1"][i] == pytest.approx(m["peak_abs_tau1"], rel=1e-9)
+        assert res.metrics["torque_total_variation_per_s"][i] == pytest.approx(m["torque_total_variation_per_s"],
+                                                                               rel=1e-8)
+        # the batch measures at every control sample (1 kHz), the single case at its output samples
+        # (100 Hz): a max over a superset, within 2 % here (the yaw rate chatters at the sample rate)
+        err_b, err_s = res.metrics["max_abs_theta_dot_error"][i], m["max_abs_theta_dot_error"]
+        assert err_s - 1e-12 <= err_b <= 1.02 * err_s
+        assert bool(res.metrics["balanced"][i]) == m["balanced"]
+        assert res.metrics["work_energy_residual"][i] < 1e-6
+
+
+def test_closed_loop_batch_matches_solve_ivp_plant() -> None:
+    """Against the single-case path with the plant integrated by solve_ivp between samples.
+
+    Over 3 s with sgn switching (chattering), states agree to 1e-6; the figure measured
+    is ~2e-9 (RK4 at h = 1 ms on a smooth held-torque interval).
+    """
+    x0 = np.array([0, 0, 0, 0.4, 0, 0, 0.0])
+    cfg = control.ControllerConfig(model="MM", params=P)
+    settings = IntegrationSettings(t_end=3.0, sample_dt=0.01, rtol=1e-11, atol=1e-12)
+    tr = control.simulate_closed_loop("MM", P, x0, cfg, settings, integrator="solve_ivp")
+    res = batch.simulate_closed_loop_batch("MM", P, x0[:, None], cfg, 3.0)
+    assert np.max(np.abs(res.final_states[:, 0] - tr.final_state)) < 1e-6
+
+
+def test_closed_loop_backends_agree_with_mismatch_and_options() -> None:
+    n = 12
+    x0 = np.zeros((7, n))
+    x0[3] = np.linspace(-0.8, 0.8, n)
+    cfg = control.ControllerConfig(model="CM", params=random_params(n, 8), boundary_layer=0.1, torque_limit=5.0,
+                                   gains=control.Gains(k2=np.linspace(2, 6, n)))
+    plant = random_params(n, 9)
+    a = batch.simulate_closed_loop_batch(np.array([1.0, 0.0] * 6), plant, x0, cfg, 2.0, substeps=2, backend="numpy")
+    b = batch.simulate_closed_loop_batch(np.array([1.0, 0.0] * 6), plant, x0, cfg, 2.0, substeps=2, backend="numba")
+    ok = np.isfinite(a.final_states).all(axis=0)
+    assert np.max(np.abs(a.final_states[:, ok] - b.final_states[:, ok])) < 1e-8
+    for k in batch.CLOSED_LOOP_METRICS:
+        np.testing.assert_allclose(a.metrics[k], b.metrics[k], rtol=1e-7, atol=1e-10, err_msg=k)
+
+
+def test_batch_cases_are_independent() -> None:
+    """A case's result does not depend on which other cases share its batch."""
+    x0 = random_states(8, 10) * 0.3
+    cfg = control.ControllerConfig(model="MM", params=P)
+    full = batch.simulate_closed_loop_batch("MM", P, x0, cfg, 1.0)
+    part = batch.simulate_closed_loop_batch("MM", P, x0[:, 3:5], cfg, 1.0)
+    assert np.array_equal(full.final_states[:, 3:5], part.final_states)
+
+
+def test_bad_span_is_an_error() -> None:
+    with pytest.raises(ValueError, match="multiple"):
+        batch.simulate_open_loop_batch("MM", P, np.zeros(7), 1.0005, 1e-3)
