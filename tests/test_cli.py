@@ -1,0 +1,115 @@
+"""``twbr run`` and ``twbr reproduce-paper`` end to end: exit codes 0 / 1 / 2, the files
+written, and nothing clobbered by a bad input."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+from typer.testing import CliRunner
+
+from twbr_cli.cli import app
+from twbr_cli.runner import CSV_COLUMNS
+
+SCENARIO = """\
+name: cli-demo
+params: {base: table5}
+initial_state: {x: 0, y: 0, theta: 0, gamma: pi/2, u: 4, theta_dot: pi/5, gamma_dot: pi/10}
+integration: {t_end: 1, sample_dt: 0.1}
+cases:
+  - id: MM
+    model: modified
+    expect: conserved
+    tolerance: 1.0e-8
+  - id: CM
+    model: conventional
+    expect: {cm_expect}
+    tolerance: 1.0e-6
+"""
+
+HEADER = "t,x,y,theta,gamma,u,theta_dot,gamma_dot,kinetic,potential,energy"
+
+
+def write(folder: Path, cm_expect: str = "not-conserved", text: str | None = None) -> Path:
+    path = folder / "demo.yaml"
+    path.write_text(text if text is not None else SCENARIO.replace("{cm_expect}", cm_expect))
+    return path
+
+
+def snapshot(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_run_ok_exit_0(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    res = CliRunner().invoke(app, ["run", str(write(tmp_path)), "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    assert "PASS  MM" in res.output and "PASS  CM" in res.output
+    assert f"report: {out / 'cli-demo' / 'index.html'}" in res.output
+    folder = out / "cli-demo"
+    assert sorted(p.name for p in folder.iterdir()) == [
+        "index.html", "summary.json", "trajectory-CM.csv", "trajectory-MM.csv"]
+    for cid in ("MM", "CM"):
+        lines = (folder / f"trajectory-{cid}.csv").read_text().splitlines()
+        assert lines[0] == HEADER == ",".join(CSV_COLUMNS)
+        assert len(lines) == 1 + 11
+
+
+def test_failed_check_exit_1_report_written(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    res = CliRunner().invoke(app, ["run", str(write(tmp_path, cm_expect="conserved")), "--out", str(out)])
+    assert res.exit_code == 1, res.output
+    assert "FAIL  CM" in res.output and "failed: energy conserved: max relative drift" in res.output
+    assert "FAILED: CM" in (out / "cli-demo" / "index.html").read_text()
+
+
+def test_bad_input_exit_2_nothing_written(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    bad = SCENARIO.replace("{cm_expect}", "conserved").replace("base: table5", "base: table5, h: -1").replace(
+        "model: conventional", "model: conventionl")
+    path = write(tmp_path, text=bad)
+    res = CliRunner().invoke(app, ["run", str(path), "--out", str(out)])
+    assert res.exit_code == 2
+    assert res.stderr.splitlines() == [
+        f"error: {path}:2: params.h: must be positive, got -1",
+        f"error: {path}:11: cases[1].model: must be modified or conventional (MM, CM), got 'conventionl'",
+    ]
+    assert not out.exists()
+
+
+def test_bad_input_does_not_clobber_previous_report(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    path = write(tmp_path)
+    assert CliRunner().invoke(app, ["run", str(path), "--out", str(out)]).exit_code == 0
+    before = snapshot(out)
+    path.write_text(SCENARIO.replace("{cm_expect}", "maybe"))
+    res = CliRunner().invoke(app, ["run", str(path), "--out", str(out)])
+    assert res.exit_code == 2 and "cases[1].expect: must be one of" in res.stderr
+    assert snapshot(out) == before
+    res = CliRunner().invoke(app, ["run", str(tmp_path / "missing.yaml"), "--out", str(out)])
+    assert res.exit_code == 2 and "no such file" in res.stderr
+    assert snapshot(out) == before
+
+
+def test_reproduce_paper_command(tmp_path: Path) -> None:
+    scen = tmp_path / "scenarios"
+    scen.mkdir()
+    (scen / "paper-demo.yaml").write_text(SCENARIO.replace("{cm_expect}", "not-conserved").replace("cli-demo", "paper-demo"))
+    out = tmp_path / "reports"
+    res = CliRunner().invoke(app, ["reproduce-paper", "--scenarios", str(scen), "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    assert (out / "index.html").exists() and (out / "paper-demo" / "index.html").exists()
+    (scen / "paper-demo.yaml").write_text(SCENARIO.replace("{cm_expect}", "conserved").replace("cli-demo", "paper-demo"))
+    res = CliRunner().invoke(app, ["reproduce-paper", "--scenarios", str(scen), "--out", str(out)])
+    assert res.exit_code == 1
+    assert "FAILED" in (out / "index.html").read_text()
+
+
+def test_console_entry_point_subprocess(tmp_path: Path) -> None:
+    """``python -m twbr_cli run`` as a real process: exit code and files."""
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, "-m", "twbr_cli", "run", str(write(tmp_path)), "--out", str(out)],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert (out / "cli-demo" / "summary.json").exists()
