@@ -161,3 +161,19 @@ def test_turning_separates_mm_from_cm() -> None:
     mm = simulate_open_loop(Model.MODIFIED, p, x0, settings)
     cm = simulate_open_loop(Model.CONVENTIONAL, p, x0, settings)
     assert np.max(np.abs(mm.states[Idx.theta] - cm.states[Idx.theta])) > 0.5
+
+
+@pytest.mark.parametrize("model", [Model.MODIFIED, Model.CONVENTIONAL])
+@pytest.mark.parametrize("tau", [(0.0, 0.0), (0.8, -1.3)])
+def test_scalar_rhs_equals_models_rhs(model: Model, tau: tuple[float, float]) -> None:
+    """simulate's fast single-case right-hand side is models.rhs, to rounding."""
+    from twbr_cli.simulate import scalar_rhs
+
+    rng = np.random.default_rng(RNG_SEED + 5)
+    for k in range(50):
+        base = RobotParams.table5()
+        p = base.replace(**{key: float(getattr(base, key) * rng.uniform(0.3, 3.0)) for key in PARAM_KEYS})
+        x = random_states(1, rng)[:, 0]
+        want = models.rhs(0.0, x, p, tau, model)
+        got = scalar_rhs(p, tau, model)(0.0, x)
+        np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-13 * np.max(np.abs(want)))

@@ -15,7 +15,7 @@ from scipy.integrate import solve_ivp
 
 from . import models
 from .models import Model
-from .params import RobotParams
+from .params import PARAM_KEYS, RobotParams
 from .state import N_STATE
 
 SOLVER_METHODS: tuple[str, ...] = ("DOP853", "RK45", "RK23", "Radau", "BDF", "LSODA")
@@ -131,6 +131,44 @@ def integrate(
     return sol
 
 
+def scalar_rhs(
+    params: RobotParams, tau: tuple[float, float] = (0.0, 0.0), model: Model | str | float = Model.MODIFIED
+) -> Callable[[float, np.ndarray], np.ndarray]:
+    """``models.rhs`` for one state and scalar parameters, with ``math`` instead of numpy.
+
+    The same equations as :func:`twbr_cli.models.forcing` and
+    :func:`twbr_cli.models.speed_derivatives`, term by term, with every parameter
+    combination computed once: a ``solve_ivp`` call evaluates the right-hand side ~10^5
+    times, and numpy's per-call overhead on 7-element arrays dominates it.
+    ``tests/test_models.py::test_scalar_rhs_equals_models_rhs`` holds it to ``models.rhs``.
+    """
+    p = params
+    c = float(models._coupling(model))
+    m_ch, h, g, r_w, l = (float(v) for v in (p.m_ch, p.h, p.g, p.r_w, p.l))
+    M_u, A, K, J_0 = float(p.M_u), float(p.A_gamma), float(p.K_gamma), float(p.J_0)
+    I_sin, I_cos = float(p.I_xx) + m_ch * h * h, float(p.I_zz)
+    mh, mgh = m_ch * h, m_ch * g * h
+    tau_v = float(tau[0]) + float(tau[1])
+    f_u_tau, f_th_tau = tau_v / r_w, l * (float(tau[1]) - float(tau[0])) / r_w
+    sin, cos = math.sin, math.cos
+
+    def fun(t: float, x: np.ndarray) -> np.ndarray:
+        _, _, th, ga, u, thd, gd = x.tolist()
+        s, co = sin(ga), cos(ga)
+        sin2 = sin(2.0 * ga)
+        B = mh * co
+        J = J_0 + I_sin * s * s + I_cos * co * co
+        mhs = mh * s
+        f_u = mhs * (gd * gd + thd * thd) + f_u_tau
+        f_th = -K * sin2 * gd * thd - c * mhs * thd * u + f_th_tau
+        f_g = 0.5 * K * sin2 * thd * thd + mgh * s - tau_v
+        det = M_u * A - B * B
+        return np.array([u * cos(th), u * sin(th), thd, gd, (A * f_u - B * f_g) / det, f_th / J,
+                         (M_u * f_g - B * f_u) / det])
+
+    return fun
+
+
 def simulate_open_loop(
     model: Model | str,
     params: RobotParams,
@@ -162,8 +200,12 @@ def simulate_open_loop(
     t_eval = settings.sample_times()
     coupling = model.coupling
 
-    def fun(t: float, x: np.ndarray) -> np.ndarray:
-        return models.rhs(t, x, params, tau, coupling)
+    if all(np.ndim(getattr(params, k)) == 0 for k in PARAM_KEYS):
+        fun = scalar_rhs(params, tau, coupling)
+    else:
+
+        def fun(t: float, x: np.ndarray) -> np.ndarray:
+            return models.rhs(t, x, params, tau, coupling)
 
     sol = integrate(fun, x0, settings, label, t_eval=t_eval)
     if sol.t.size != t_eval.size:
