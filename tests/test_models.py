@@ -177,3 +177,10 @@ def test_scalar_rhs_equals_models_rhs(model: Model, tau: tuple[float, float]) ->
         want = models.rhs(0.0, x, p, tau, model)
         got = scalar_rhs(p, tau, model)(0.0, x)
         np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-13 * np.max(np.abs(want)))
+
+
+def test_scalar_rhs_non_finite_state_gives_nan() -> None:
+    from twbr_cli.simulate import scalar_rhs
+
+    x = np.array([0, 0, np.inf, 1.0, 1.0, 0.1, 0.1])
+    assert np.all(np.isnan(scalar_rhs(RobotParams.table5())(0.0, x)))

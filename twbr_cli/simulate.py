@@ -154,8 +154,10 @@ def scalar_rhs(
 
     def fun(t: float, x: np.ndarray) -> np.ndarray:
         _, _, th, ga, u, thd, gd = x.tolist()
-        s, co = sin(ga), cos(ga)
-        sin2 = sin(2.0 * ga)
+        try:
+            s, co, sin2, ct, st = sin(ga), cos(ga), sin(2.0 * ga), cos(th), sin(th)
+        except ValueError:  # math.sin(inf): hand the integrator a NaN, as numpy would
+            return np.full(7, math.nan)
         B = mh * co
         J = J_0 + I_sin * s * s + I_cos * co * co
         mhs = mh * s
@@ -163,7 +165,7 @@ def scalar_rhs(
         f_th = -K * sin2 * gd * thd - c * mhs * thd * u + f_th_tau
         f_g = 0.5 * K * sin2 * thd * thd + mgh * s - tau_v
         det = M_u * A - B * B
-        return np.array([u * cos(th), u * sin(th), thd, gd, (A * f_u - B * f_g) / det, f_th / J,
+        return np.array([u * ct, u * st, thd, gd, (A * f_u - B * f_g) / det, f_th / J,
                          (M_u * f_g - B * f_u) / det])
 
     return fun
