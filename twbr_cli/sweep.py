@@ -638,7 +638,7 @@ def _batch_values(values: dict[str, np.ndarray]) -> dict[str, Any]:
         if k == "model":
             out[k] = np.array([models.as_model(m).coupling for m in v])
         elif k == "controller.model":
-            out[k] = np.array([models.as_model(m).coupling for m in v])
+            out[k] = str(v[0])  # one model per sub-batch (run_chunk splits by it)
         else:
             out[k] = np.asarray(v, float)
     return out
@@ -687,6 +687,17 @@ def run_chunk(chunk: Chunk) -> dict[str, np.ndarray]:
         out = {k: np.array([r.get(k, math.nan) for r in rows], float) for k in keys}
         out["failed"] = np.array([1.0 if "error" in r else 0.0 for r in rows])
         return out
+    if "controller.model" in chunk.values and len(set(np.asarray(chunk.values["controller.model"]).tolist())) > 1:
+        # ControllerConfig holds one model: run each controller model's cases as a sub-batch
+        models_ = np.asarray(chunk.values["controller.model"])
+        parts: dict[str, np.ndarray] = {}
+        for m in sorted(set(models_.tolist())):
+            sel = models_ == m
+            sub = {k: np.asarray(v)[sel] for k, v in chunk.values.items()}
+            res_m = run_chunk(dataclasses.replace(chunk, values=sub))
+            for k, v in res_m.items():
+                parts.setdefault(k, np.full(n, math.nan))[sel] = v
+        return parts
     case = _apply(base, _batch_values(chunk.values))
     x0 = case.x0 if case.x0.ndim == 2 else np.repeat(case.x0[:, None], n, axis=1)
     if base.kind == "open_loop":
@@ -720,6 +731,11 @@ def _write_atomic(path: Path, write: Any) -> None:
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+
+
+def _savez(path: str, arrays: dict[str, np.ndarray]) -> None:
+    with open(path, "wb") as fh:
+        np.savez(fh, **arrays)
 
 
 class _Executor:
@@ -870,7 +886,7 @@ def run_sweep(spec: SweepSpec, out: Path, scheduler: str | None = None, workers:
                                                   if c.index in done))
             for ch, result in executor.map_unordered(run_chunk, todo):
                 f = partial / "chunks" / f"chunk-{ch.index:05d}.npz"
-                _write_atomic(f, lambda p, r=result: np.savez(open(p, "wb"), **r))
+                _write_atomic(f, lambda p, r=result: _savez(p, r))
                 done[ch.index] = result
                 if bar is not None:
                     bar.advance(task, len(next(iter(ch.values.values()))))

@@ -1,0 +1,242 @@
+"""twbr sweep: sweep-file validation, sampling, chunked resumable runs, workers and Dask."""
+
+from __future__ import annotations
+
+import csv
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from twbr_cli import control, sweep
+from twbr_cli.cli import app
+from twbr_cli.params import RobotParams
+
+BASE = """\
+name: base
+params: {base: eq14}
+initial_state: {x: 0, y: 0, theta: 0, gamma: pi/2, u: 4, theta_dot: pi/5, gamma_dot: pi/10}
+integration: {t_end: 0.5, sample_dt: 0.01}
+cases:
+  - id: MM
+    model: modified
+"""
+
+GRID = """\
+name: grid
+base: base.yaml
+case: MM
+simulation: {path: batch, dt: 0.001, chunk_size: 4}
+grid:
+  initial_state.gamma: {start: 0, stop: 1.5, num: 5}
+  model: [modified, conventional]
+success: {metric: energy_max_rel_drift, below: 1.0e-6}
+report:
+  heatmaps: [{x: initial_state.gamma, y: model, value: energy_max_rel_drift}]
+  success: [{x: initial_state.gamma}]
+  curves: [{x: initial_state.gamma, y: energy_max_rel_drift, group: model, logy: true}]
+"""
+
+
+def write(folder: Path, name: str, text: str) -> Path:
+    path = folder / name
+    path.write_text(textwrap.dedent(text), encoding="utf-8")
+    return path
+
+
+def read_csv(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+@pytest.fixture()
+def folder(tmp_path: Path) -> Path:
+    write(tmp_path, "base.yaml", BASE)
+    return tmp_path
+
+
+def test_grid_sweep_writes_csv_and_report(folder: Path) -> None:
+    spec = write(folder, "grid.yaml", GRID)
+    res = sweep.run_sweep_file(spec, folder / "out", workers=1, progress=False)
+    rows = read_csv(folder / "out" / "grid" / "results.csv")
+    assert len(rows) == 10 == res.n_samples
+    assert {"initial_state.gamma", "model", "energy_max_rel_drift", "passed", "final_gamma"} <= set(rows[0])
+    # MM conserves energy (passes), CM does not: the criterion separates the two models
+    for r in rows:
+        assert r["passed"] == ("1" if r["model"] == "modified" else "0") or float(r["initial_state.gamma"]) == 0.0
+    html = (folder / "out" / "grid" / "index.html").read_text()
+    assert html.count("data:image/png;base64,") == 3
+    assert not list((folder / "out").glob(".grid*")), "partial and temporary folders are removed"
+
+
+def test_results_do_not_depend_on_workers_or_chunks(folder: Path) -> None:
+    spec = write(folder, "grid.yaml", GRID)
+    sweep.run_sweep_file(spec, folder / "a", workers=1, progress=False)
+    write(folder, "grid.yaml", GRID.replace("chunk_size: 4", "chunk_size: 3"))
+    sweep.run_sweep_file(spec, folder / "b", workers=2, progress=False)
+    a = (folder / "a" / "grid" / "results.csv").read_text()
+    b = (folder / "b" / "grid" / "results.csv").read_text()
+    assert a == b
+
+
+def test_interrupted_sweep_resumes(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    spec = write(folder, "grid.yaml", GRID)
+    real = sweep.run_chunk
+    calls = {"n": 0}
+
+    def flaky(chunk):
+        calls["n"] += 1
+        if calls["n"] > 2 and chunk.index >= 0:
+            raise KeyboardInterrupt
+        return real(chunk)
+
+    monkeypatch.setattr(sweep, "run_chunk", flaky)
+    with pytest.raises(KeyboardInterrupt):
+        sweep.run_sweep_file(spec, folder / "out", workers=1, progress=False)
+    assert not (folder / "out" / "grid").exists(), "no half-written report"
+    kept = list((folder / "out" / ".grid.partial" / "chunks").glob("chunk-*.npz"))
+    assert len(kept) == 1  # warm-up call, then one chunk finished before the interruption
+    monkeypatch.setattr(sweep, "run_chunk", real)
+    res = sweep.run_sweep_file(spec, folder / "out", workers=1, progress=False)
+    assert res.resumed_chunks == 1
+    sweep.run_sweep_file(spec, folder / "fresh", workers=1, progress=False)
+    assert (folder / "out" / "grid" / "results.csv").read_text() == \
+        (folder / "fresh" / "grid" / "results.csv").read_text()
+
+
+def test_changed_sweep_file_discards_old_chunks(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    spec = write(folder, "grid.yaml", GRID)
+    partial = folder / "out" / ".grid.partial" / "chunks"
+    partial.mkdir(parents=True)
+    (partial.parent / "sweep.json").write_text('{"digest": "stale"}')
+    np.savez(partial / "chunk-00000.npz", energy_max_rel_drift=np.full(4, 99.0))
+    sweep.run_sweep_file(spec, folder / "out", workers=1, progress=False)
+    rows = read_csv(folder / "out" / "grid" / "results.csv")
+    assert all(float(r["energy_max_rel_drift"]) < 1 for r in rows)
+
+
+RANDOM = """\
+name: rnd
+base: base.yaml
+case: MM
+simulation: {dt: 0.001, chunk_size: 16}
+random:
+  seed: 11
+  samples: 40
+  vary:
+    initial_state.u: {uniform: [0, 2]}
+    params.h: {relative: {uniform: [-0.1, 0.1]}}
+  relative_errors:
+    size: {uniform: [0, 0.3]}
+    keys: [params.m_ch, params.I_yy]
+success: {metric: energy_max_rel_drift, below: 1.0e-6}
+report:
+  success: [{x: error_size, bins: 4}]
+  heatmaps: [{x: initial_state.u, y: error_size, value: passed, bins: 5}]
+"""
+
+
+def test_random_samples_are_seeded_and_relative(folder: Path) -> None:
+    path = write(folder, "rnd.yaml", RANDOM)
+    a, b = sweep.load_sweep(path), sweep.load_sweep(path)
+    for k in a.samples:
+        assert np.array_equal(a.samples[k], b.samples[k])
+    s = a.samples
+    assert np.all((s["initial_state.u"] >= 0) & (s["initial_state.u"] <= 2))
+    assert np.allclose(s["params.h"], 0.2 * (1 + s["rel.params.h"]))
+    assert np.all(np.abs(s["rel.params.m_ch"]) <= s["error_size"])
+    assert np.allclose(s["params.m_ch"], 3.99 * (1 + s["rel.params.m_ch"]))
+    res = sweep.run_sweep(a, folder / "out", workers=1, progress=False)
+    rows = read_csv(folder / "out" / "rnd" / "results.csv")
+    assert len(rows) == 40 and res.n_passed == 40  # MM conserves energy for every parameter set
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        (GRID.replace("case: MM", "case: XX"), "line 3: case: no case 'XX'"),
+        (GRID.replace("initial_state.gamma:", "initial_state.gama:"), "line 6: grid.initial_state.gama: unknown state"),
+        (GRID.replace("num: 5", "num: -5"), "line 6: grid.initial_state.gamma.num: expected an integer >= 1"),
+        (GRID.replace("path: batch", "path: fast"), "line 4: simulation.path: expected one of batch, single"),
+        (GRID.replace("model: [modified, conventional]", "model: [modified, bogus]"),
+         "line 7: grid.model.1: unknown model 'bogus'"),
+        (GRID.replace("y: model", "y: params.h"), "line 10: report.heatmaps.0.y: 'params.h' is not a varied column"),
+        (GRID + "extra: 1\n", "line 13: extra: unknown key"),
+        (GRID.replace("  model: [modified, conventional]\n", "  controller.gains.k1: [1, 2]\n"),
+         "line 7: grid.controller.gains.k1: the base case is open loop"),
+        (GRID.replace("base: base.yaml", "base: nothere.yaml"), "line 2: base: the base scenario does not load"),
+        ("name: [1\n", "not valid YAML"),
+    ],
+)
+def test_bad_sweep_files_exit_2_and_write_nothing(folder: Path, text: str, message: str) -> None:
+    spec = write(folder, "bad.yaml", text)
+    out = folder / "out"
+    result = CliRunner().invoke(app, ["sweep", str(spec), "--out", str(out)])
+    assert result.exit_code == 2, result.output
+    assert message in result.output
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_cli_runs_a_sweep(folder: Path) -> None:
+    spec = write(folder, "grid.yaml", GRID)
+    result = CliRunner().invoke(app, ["sweep", str(spec), "--out", str(folder / "out"), "--workers", "1"])
+    assert result.exit_code == 0, result.output
+    assert "10 samples, 5 passed" in result.output
+
+
+def _closed_loop_base() -> sweep.BaseCase:
+    p = RobotParams.eq14()
+    cfg = control.ControllerConfig(model="MM", params=p)
+    x0 = np.array([0, 0, 0, np.pi / 4, 0, 0, 0.0])
+    from twbr_cli.simulate import IntegrationSettings
+
+    return sweep.BaseCase("closed_loop", sweep.Model.MODIFIED, p, x0, IntegrationSettings(t_end=2.0, sample_dt=0.01),
+                          (0.0, 0.0), cfg)
+
+
+CLOSED = """\
+name: cl
+base: base.yaml
+case: MM
+simulation: {t_end: 1.0, chunk_size: 3}
+grid:
+  controller.params.m_ch: [3.0, 5.0]
+  controller.gains.k2: [2.0, 4.0]
+  controller.model: [modified, conventional]
+  initial_state.gamma: [0.1, 0.3]
+success: {metric: final_abs_gamma, below: 0.5}
+"""
+
+
+def test_closed_loop_sweep_varies_controller_separately(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Controller parameters, gains and model vary apart from the plant; each row equals a direct batch run."""
+    base = _closed_loop_base()
+    monkeypatch.setattr(sweep, "_load_base", lambda path, case: (base, "closed"))
+    spec = sweep.load_sweep(write(folder, "cl.yaml", CLOSED))
+    assert spec.n_samples == 16
+    sweep.run_sweep(spec, folder / "out", workers=1, progress=False)
+    rows = read_csv(folder / "out" / "cl" / "results.csv")
+    from twbr_cli import batch
+
+    for r in (rows[0], rows[7], rows[13]):
+        cfg = base.controller.replace(
+            model=r["controller.model"], params=base.params.replace(m_ch=float(r["controller.params.m_ch"])),
+            gains=control.Gains(k2=float(r["controller.gains.k2"])))
+        x0 = base.x0.copy()
+        x0[3] = float(r["initial_state.gamma"])
+        direct = batch.simulate_closed_loop_batch("MM", base.params, x0, cfg, 1.0)
+        assert float(r["final_abs_gamma"]) == direct.metrics["final_abs_gamma"][0]
+
+
+@pytest.mark.slow
+def test_dask_local_cluster_gives_the_same_results(folder: Path) -> None:
+    distributed = pytest.importorskip("distributed")
+    spec = write(folder, "grid.yaml", GRID)
+    sweep.run_sweep_file(spec, folder / "local", workers=1, progress=False)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
+        res = sweep.run_sweep_file(spec, folder / "dask", scheduler=cl.scheduler_address, progress=False)
+    assert res.n_samples == 10
+    assert (folder / "local" / "grid" / "results.csv").read_text() == \
+        (folder / "dask" / "grid" / "results.csv").read_text()
