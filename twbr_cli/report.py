@@ -105,9 +105,18 @@ def paper_comparison(scenario: Scenario) -> list[dict[str, Any]]:
             continue
         paper = scenario.paper[key]
         diff = ours[key] - paper
+        hyp_value = math.floor(hyp_eq14[key] * 100) / 100
         hyp_note = (f" Hypothesis (not confirmed by the paper): h = {H_HYPOTHESIS} m instead of "
-                    f"{p.h:g} m gives {hyp_eq14[key]:.3f} J with eq. (14)'s wheels, the paper's number "
-                    f"truncated to two decimals.")
+                    f"{p.h:g} m gives {hyp_eq14[key]:.3f} J with eq. (14)'s wheels")
+        if key == "initial_total":
+            t_trunc = math.floor(hyp_eq14["initial_kinetic"] * 100) / 100
+            u_trunc = math.floor(hyp_eq14["initial_potential"] * 100) / 100
+            hyp_note += (f"; the sum of its two rows truncated to two decimals, {t_trunc:.2f} + {u_trunc:.2f} = "
+                         f"{t_trunc + u_trunc:.2f} J, is "
+                         + ("the paper's number." if abs(t_trunc + u_trunc - paper) < 1e-9 else "not the paper's number."))
+        else:
+            hyp_note += (", the paper's number truncated to two decimals." if abs(hyp_value - paper) < 1e-9
+                         else ", which does not give the paper's number either.")
         if abs(diff) <= PRINT_ROUNDING_J:
             status, text = "matches", "Agrees within the paper's print rounding (0.005 J)."
         elif key == "initial_kinetic":
