@@ -27,9 +27,10 @@ Two backends compute the same thing:
     one.
 
 ``"auto"`` picks numba: measured on this project's 2-core machine (``benchmarks/run.py``)
-it steps ~20x more cases per second than the numpy backend, because numpy spends its time
-allocating and sweeping ~60 temporary arrays per right-hand side while the compiled loop does
-~80 flops and 4 sin/cos per right-hand side in registers.
+it steps ~7x more closed-loop cases per second than the numpy backend (~2.5x in open loop),
+because numpy allocates and sweeps ~60 temporary arrays per right-hand side (and ~7x that
+per controller sample, whose eq. (30) coefficients are probed from the model) while the
+compiled loop keeps the state in registers.
 
 Work-energy bookkeeping: the motors' work ``W = int tau1 (phi1dot - gdot) + tau2 (phi2dot - gdot) dt``
 is integrated as an eighth state by the same RK4 stages, so ``E(t) - E0 - W(t)`` is the

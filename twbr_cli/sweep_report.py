@@ -151,7 +151,8 @@ def render_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepRe
 
     figures: list[dict[str, Any]] = []
     for h in spec.report.get("heatmaps", []):
-        fig = heatmap(table, h["x"], h["y"], h["value"], h.get("bins", 25))
+        # a grid sweep: one cell per grid point unless bins are given
+        fig = heatmap(table, h["x"], h["y"], h["value"], h.get("bins", 10_000 if spec.grid_shape else 25))
         figures.append({"title": f"{h['value']} over {h['x']} and {h['y']}", "src": embed(fig), "rows": None})
     for s in spec.report.get("success", []):
         fig, rows = success_curve(table, s["x"], s.get("bins", 10))
