@@ -1,15 +1,16 @@
 # Robustness to parameter error: the plant's parameters are off from the controller's by
 # seeded random relative errors. For each sample an error size eps ~ U(0, 0.6) is drawn and
 # every plant parameter p_i becomes p_i (1 + eps U(-1, 1)); the controller keeps the nominal
-# parameters (the paper's MM-based controller, paper gains, gamma0 = pi/4 at rest, 10 s).
-# The report gives the success rate (balanced: |gamma(10 s)| < 0.01 rad) against eps.
+# parameters (the paper's MM-based controller, paper gains, gamma0 = pi/4 at rest, 30 s as in the paper's study).
+# The report gives the success rate (balanced: |gamma(30 s)| < 0.01 rad) against eps. (At 10 s the nominal case itself is not yet
+# inside 0.01 rad: |gamma(10 s)| = 0.016.)
 name: sweep-mismatch
 title: "Robustness: success rate against the plant-controller parameter error"
 base: paper-closed-loop.yaml
 case: MM-controller
 simulation:
   path: batch
-  t_end: 10
+  t_end: 30
   chunk_size: 250
 random:
   seed: 20240601
