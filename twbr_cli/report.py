@@ -111,9 +111,10 @@ def paper_comparison(scenario: Scenario) -> list[dict[str, Any]]:
         if key == "initial_total":
             t_trunc = math.floor(hyp_eq14["initial_kinetic"] * 100) / 100
             u_trunc = math.floor(hyp_eq14["initial_potential"] * 100) / 100
-            hyp_note += (f"; the sum of its two rows truncated to two decimals, {t_trunc:.2f} + {u_trunc:.2f} = "
-                         f"{t_trunc + u_trunc:.2f} J, is "
-                         + ("the paper's number." if abs(t_trunc + u_trunc - paper) < 1e-9 else "not the paper's number."))
+            same = abs(t_trunc + u_trunc - paper) < 1e-9
+            hyp_note += ("; the sum of its two rows truncated to two decimals, "
+                         f"{t_trunc:.2f} + {u_trunc:.2f} = {t_trunc + u_trunc:.2f} J, is "
+                         + ("" if same else "not ") + "the paper's number.")
         else:
             hyp_note += (", the paper's number truncated to two decimals." if abs(hyp_value - paper) < 1e-9
                          else ", which does not give the paper's number either.")
@@ -135,11 +136,12 @@ def paper_comparison(scenario: Scenario) -> list[dict[str, Any]]:
                 status, text = "unexplained", "No computed variant accounts for the difference." + hyp_note
         elif key == "initial_potential":
             status = "unexplained"
-            text = (f"Eq. (12) with this scenario's m_ch = {p.m_ch:g} kg, g = {p.g:g} m/s², h = {p.h:g} m and "
-                    f"gamma0 = {x0[3]:.4f} rad gives m_ch g h (1 + cos gamma0) = {ours[key]:.3f} J; the wheel "
+            text = (f"Eq. (12) with this scenario's m_ch = {p.m_ch:g} kg, g = {p.g:g} m/s², "
+                    f"h = {p.h:g} m and gamma0 = {x0[3]:.4f} rad gives m_ch g h (1 + cos gamma0) = "
+                    f"{ours[key]:.3f} J; the wheel "
                     "inertia does not enter U, and no cause is confirmed." + hyp_note)
         else:
-            parts = [status_of.get("initial_kinetic", "unexplained"), status_of.get("initial_potential", "unexplained")]
+            parts = [status_of.get(k, "unexplained") for k in ("initial_kinetic", "initial_potential")]
             status = "explained" if all(s in ("matches", "explained") for s in parts) else "unexplained"
             text = ("The sum of the two rows above: " + (
                 "both are accounted for." if status == "explained"
@@ -174,7 +176,9 @@ def _state_rows(result: ScenarioResult) -> list[dict[str, Any]]:
     return rows
 
 
-def render_open_loop(result: ScenarioResult, paper_rows: list[dict[str, Any]], fig_format: str = "png") -> str:
+def render_open_loop(
+    result: ScenarioResult, paper_rows: list[dict[str, Any]], fig_format: str = "png"
+) -> str:
     """The open-loop report of one scenario, as a self-contained HTML string."""
     from . import figures
 

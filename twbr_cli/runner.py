@@ -169,7 +169,8 @@ def run_scenario(scenario: Scenario) -> ScenarioResult:
 
 def write_csv(path: Path, result: CaseResult) -> None:
     """``trajectory-<id>.csv``: one row per output sample, header :data:`CSV_COLUMNS`."""
-    table = np.column_stack([result.t, result.states.T, result.kinetic, result.potential, result.energy_series])
+    columns = [result.t, result.states.T, result.kinetic, result.potential, result.energy_series]
+    table = np.column_stack(columns)
     np.savetxt(path, table, delimiter=",", header=",".join(CSV_COLUMNS), comments="", fmt="%.17g")
 
 

@@ -181,7 +181,8 @@ def _locate(node: yaml.Node, path: str, problems: _Problems, constructor: yaml.S
             out[key] = _locate(value_node, child, problems, constructor, key_node.start_mark.line + 1)
         return _Node(out, line, path)
     if isinstance(node, yaml.SequenceNode):
-        return _Node([_locate(n, _join(path, i), problems, constructor) for i, n in enumerate(node.value)], line, path)
+        items = [_locate(n, _join(path, i), problems, constructor) for i, n in enumerate(node.value)]
+        return _Node(items, line, path)
     return _Node(constructor.construct_object(node), line, path)
 
 
@@ -239,7 +240,9 @@ def _kind(value: Any) -> str:
     return f"{type(value).__name__} ({value!r})"
 
 
-def _number(node: _Node, problems: _Problems, positive: bool = False, allow_inf: bool = False) -> float | None:
+def _number(
+    node: _Node, problems: _Problems, positive: bool = False, allow_inf: bool = False
+) -> float | None:
     value = node.value
     if isinstance(value, bool) or not isinstance(value, (int, float, str)):
         problems.add(node, node.path, f"must be a number, got {_kind(value)}")
@@ -293,10 +296,12 @@ class Expectation:
         if self.kind == "conserved":
             ok = max_rel_drift <= self.tolerance
             rel = "<=" if ok else ">"
-            return ok, f"energy conserved: max relative drift {max_rel_drift:.3e} {rel} tolerance {self.tolerance:.1e}"
+            return ok, (f"energy conserved: max relative drift {max_rel_drift:.3e} {rel} "
+                        f"tolerance {self.tolerance:.1e}")
         ok = max_rel_drift > self.tolerance
         rel = ">" if ok else "<="
-        return ok, f"energy not conserved: max relative drift {max_rel_drift:.3e} {rel} threshold {self.tolerance:.1e}"
+        return ok, (f"energy not conserved: max relative drift {max_rel_drift:.3e} {rel} "
+                    f"threshold {self.tolerance:.1e}")
 
 
 @dataclass(frozen=True)
@@ -485,13 +490,16 @@ def _parse_common(mapping: dict[str, _Node], node: _Node, problems: _Problems,
     return {"id": case_id, "model": model, "params": params, "x0": x0, "expect": expect}
 
 
-def _parse_open_loop(mapping: dict[str, _Node], node: _Node, problems: _Problems, ctx: CaseContext) -> Case | None:
+def _parse_open_loop(
+    mapping: dict[str, _Node], node: _Node, problems: _Problems, ctx: CaseContext
+) -> Case | None:
     common = _parse_common(mapping, node, problems, ctx)
     tau = (0.0, 0.0)
     if "tau" in mapping:
         t_node = mapping["tau"]
         if not isinstance(t_node.value, list) or len(t_node.value) != 2:
-            problems.add(t_node, t_node.path, f"must be a list [tau1, tau2] in N m, got {_kind(t_node.value)}")
+            problems.add(t_node, t_node.path,
+                         f"must be a list [tau1, tau2] in N m, got {_kind(t_node.value)}")
             return None
         values = [_number(v, problems) for v in t_node.value]
         if any(v is None for v in values):
@@ -558,7 +566,9 @@ def parse_scenario(text: str, source: str = "<scenario>") -> Scenario:
     name = _string(top["name"], problems, pattern=NAME_RE) if "name" in top else None
     title = _string(top["title"], problems) if "title" in top else None
     description = _string(top["description"], problems) if "description" in top else None
-    params, base = (_parse_params(top["params"], problems, None, allow_base=True) if "params" in top else (None, ""))
+    params, base = (None, "")
+    if "params" in top:
+        params, base = _parse_params(top["params"], problems, None, allow_base=True)
     x0 = _parse_state(top["initial_state"], problems, None) if "initial_state" in top else None
     settings = _parse_settings(top.get("integration"), problems)
     paper = _parse_paper(top["paper"], problems) if "paper" in top else {}
@@ -577,7 +587,8 @@ def parse_scenario(text: str, source: str = "<scenario>") -> Scenario:
                 if case is None:
                     continue
                 if case.id in seen:
-                    problems.add(item, _join(item.path, "id"), f"duplicate case id {case.id!r} (first on line {seen[case.id]})")
+                    problems.add(item, _join(item.path, "id"),
+                                 f"duplicate case id {case.id!r} (first on line {seen[case.id]})")
                     continue
                 seen[case.id] = item.line
                 cases.append(case)
@@ -585,7 +596,8 @@ def parse_scenario(text: str, source: str = "<scenario>") -> Scenario:
     assert name is not None and params is not None and x0 is not None and settings is not None
     return Scenario(
         name=name, title=title or name, description=description or "", params=params, param_base=base,
-        x0=x0, settings=settings, cases=tuple(cases), paper=paper, sections=sections, source=source, text=text,
+        x0=x0, settings=settings, cases=tuple(cases), paper=paper, sections=sections,
+        source=source, text=text,
     )
 
 
