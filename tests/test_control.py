@@ -341,3 +341,20 @@ def test_paper_only_mm_controller_follows_the_path(paper_runs) -> None:
     centre = C.turn_centre(tr_mm.states[:, -1])
     centre_cm = C.turn_centre(tr_cm.states[:, -1])
     assert np.hypot(*(centre_cm - centre)) > 5.0
+
+
+def test_envelopes_hold_the_full_rate_range() -> None:
+    """Output samples every 10 control samples alias sgn's period-2 chattering; the recorded
+    envelopes hold the range over every control sample (checked against a full-rate run)."""
+    cfg = ControllerConfig(model=Model.MODIFIED, params=P)
+    full = C.simulate_closed_loop("MM", P, PAPER_X0, cfg, IntegrationSettings(t_end=1.0, sample_dt=cfg.dt))
+    coarse = C.simulate_closed_loop("MM", P, PAPER_X0, cfg, IntegrationSettings(t_end=1.0, sample_dt=0.01))
+    np.testing.assert_array_equal(coarse.states, full.states[:, ::10])
+    for key in C.ENVELOPE_LABELS:
+        v = full.extra[key]
+        lo = [v[0]] + [v[10 * (j - 1): 10 * j + 1].min() for j in range(1, coarse.t.size)]
+        hi = [v[0]] + [v[10 * (j - 1): 10 * j + 1].max() for j in range(1, coarse.t.size)]
+        np.testing.assert_array_equal(coarse.extra[key + "_lo"], lo)
+        np.testing.assert_array_equal(coarse.extra[key + "_hi"], hi)
+    # the chattering the envelope reveals: tau1 flips by ~2 k1 / X_u between samples late in the run
+    assert np.min(coarse.extra["tau1_hi"][50:] - coarse.extra["tau1_lo"][50:]) > 0.5

@@ -400,6 +400,12 @@ EXTRA_LABELS: tuple[str, ...] = (
 )
 
 
+#: Series whose range over every control sample since the previous output sample is kept as
+#: ``<name>_lo`` / ``<name>_hi``: with sgn they chatter with a period of two control samples,
+#: which output samples taken every 10 control samples would alias to one phase.
+ENVELOPE_LABELS: tuple[str, ...] = ("tau1", "tau2", "s1", "s2", "s3")
+
+
 def control_grid(settings: IntegrationSettings, config: ControllerConfig) -> tuple[int, np.ndarray]:
     """Number of control samples over the run and the sample index of each output time.
 
@@ -451,9 +457,10 @@ def simulate_closed_loop(
     -------
     Trajectory
         States at the output samples; ``extra`` holds :data:`EXTRA_LABELS` at the same samples
-        (torques and sliding variables are those computed at the sample and held after it) and
-        the full-rate summaries ``peak_abs_tau1``, ``peak_abs_tau2``, ``torque_total_variation``
-        (arrays of one element each) and ``controller_model``-independent ``n_control_samples``.
+        (torques and sliding variables are those computed at the sample and held after it),
+        their range over the control samples from the previous output sample to this one
+        (both included; ``tau1_lo``, ``tau1_hi``, ... for :data:`ENVELOPE_LABELS`), and the full-rate summaries
+        ``peak_abs_tau1``, ``peak_abs_tau2`` and ``torque_total_variation`` (one element each).
     """
     plant_model = models.as_model(plant_model)
     if integrator not in INTEGRATORS:
@@ -474,14 +481,20 @@ def simulate_closed_loop(
     n_out = out_idx.size
     states = np.empty((N_STATE, n_out))
     extra = {k: np.empty(n_out) for k in EXTRA_LABELS}
+    extra.update({f"{k}_{side}": np.empty(n_out) for k in ENVELOPE_LABELS for side in ("lo", "hi")})
     peak1 = peak2 = tv = 0.0
     prev: tuple[float, float] | None = None
+    lo = [math.inf] * len(ENVELOPE_LABELS)
+    hi = [-math.inf] * len(ENVELOPE_LABELS)
     j = 0
     for k in range(n_ctrl + 1):
         t = k * dt
         with np.errstate(all="ignore"):
             out = control_law(x, z, config)
         tau1, tau2 = float(out.tau1), float(out.tau2)
+        values = (tau1, tau2, float(out.s1), float(out.s2), float(out.s3))
+        lo = [min(a, b) for a, b in zip(lo, values)]
+        hi = [max(a, b) for a, b in zip(hi, values)]
         if k < n_ctrl:  # the held torques act over [t, t + dt); the final sample is only recorded
             peak1, peak2 = max(peak1, abs(tau1)), max(peak2, abs(tau2))
             if prev is not None:
@@ -494,6 +507,9 @@ def simulate_closed_loop(
                 extra[name][j] = value
             for i, name in enumerate(CTRL_STATE_LABELS):
                 extra[name][j] = z[i]
+            for i, name in enumerate(ENVELOPE_LABELS):
+                extra[name + "_lo"][j], extra[name + "_hi"][j] = lo[i], hi[i]
+            lo, hi = list(values), list(values)  # the next envelope starts at this sample
             j += 1
         if k == n_ctrl:
             break
@@ -528,7 +544,8 @@ TRACKING_FROM = 5.0
 METRIC_KEYS: tuple[str, ...] = (
     "final_abs_gamma", "settle_time_gamma", "max_abs_theta_dot_error", "rms_theta_dot_error",
     "peak_abs_tau1", "peak_abs_tau2", "torque_total_variation_per_s", "work_energy_residual", "balanced",
-    "max_abs_heading_error", "final_abs_heading_error", "turn_centre_x", "turn_centre_y", "turn_radius",
+    "max_abs_heading_error", "final_abs_heading_error", "final_abs_theta_dot_error",
+    "turn_centre_x", "turn_centre_y", "turn_radius",
 )
 
 
@@ -572,7 +589,7 @@ def closed_loop_metrics(traj: Trajectory, config: ControllerConfig) -> dict[str,
         ``work_energy_residual`` [J] (max over the run of ``|E - E0 - W|``); ``balanced``
         (``|gamma(t_end)| < GAMMA_TOL``). Beyond the issue's list, for the path: the heading
         error ``theta - theta_d`` with ``theta_d = theta(0) + thetadot_d t`` (max over the run
-        and final) [rad], and the centre and radius of the circle the robot traces at
+        and final) [rad], the final ``|thetadot - thetadot_d|`` [rad/s], and the centre and radius of the circle the robot traces at
         the end (:func:`turn_centre`) [m].
     """
     t = traj.t
@@ -601,6 +618,7 @@ def closed_loop_metrics(traj: Trajectory, config: ControllerConfig) -> dict[str,
         "balanced": bool(abs(gamma[-1]) < GAMMA_TOL),
         "max_abs_heading_error": float(np.max(np.abs(heading_error))),
         "final_abs_heading_error": float(abs(heading_error[-1])),
+        "final_abs_theta_dot_error": float(abs(traj.states[Idx.theta_dot, -1] - config.theta_dot_d)),
         "turn_centre_x": float(centre[0]),
         "turn_centre_y": float(centre[1]),
         "turn_radius": float(np.hypot(*(centre - traj.states[:2, -1]))),
