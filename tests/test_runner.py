@@ -150,7 +150,7 @@ def test_previous_report_survives_a_failed_write(tmp_path: Path, monkeypatch: py
     def broken(*args, **kwargs):
         raise RuntimeError("renderer crashed")
 
-    monkeypatch.setattr(report, "render_open_loop", broken)
+    monkeypatch.setitem(report.RENDERERS, "open_loop", broken)
     with pytest.raises(RuntimeError, match="renderer crashed"):
         runner.run_scenario_file(short_scenario(tmp_path), out)
     assert {p.name: p.read_bytes() for p in (out / "short").iterdir()} == before

@@ -13,7 +13,7 @@ import datetime as _dt
 import math
 import platform
 import time
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Callable
 
 import jinja2
 import numpy as np
@@ -208,6 +208,18 @@ def render_open_loop(
         css=_env.loader.get_source(_env, "style.css")[0],
         drift_floor=figures.DRIFT_FLOOR,
     )
+
+
+def render_scenario(result: ScenarioResult, paper_rows: list[dict[str, Any]]) -> str:
+    """The report of a scenario, by the kind of its cases (:data:`RENDERERS`; open loop by default)."""
+    kinds = {c.case.kind for c in result.cases}
+    kind = kinds.pop() if len(kinds) == 1 else "mixed"
+    return RENDERERS.get(kind, render_open_loop)(result, paper_rows)
+
+
+#: Report renderer for each case kind, ``render(result, paper_rows) -> html``; a scenario whose
+#: cases are of several kinds looks up ``"mixed"``. Unlisted kinds get the open-loop report.
+RENDERERS: dict[str, Callable[[ScenarioResult, list[dict[str, Any]]], str]] = {"open_loop": render_open_loop}
 
 
 def render_index(entries: list[IndexEntry]) -> str:

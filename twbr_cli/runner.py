@@ -212,7 +212,7 @@ def write_outputs(result: ScenarioResult, out: Path | str) -> Path:
             write_csv(tmp / f"trajectory-{c.case_id}.csv", c)
         start = time.perf_counter()
         rows = report.paper_comparison(result.scenario)
-        html = report.render_open_loop(result, rows)
+        html = report.render_scenario(result, rows)
         result.seconds["report"] = time.perf_counter() - start
         (tmp / "index.html").write_text(html, encoding="utf-8")
         summary = summary_dict(result, rows)
