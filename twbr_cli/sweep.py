@@ -873,6 +873,7 @@ def run_sweep(spec: SweepSpec, out: Path, scheduler: str | None = None, workers:
             except (OSError, ValueError):
                 f.unlink()
     resumed = len(done)
+    resumed_ids = set(done)
     todo = [ch for ch in chunks if ch.index not in done]
     if todo:
         _warm_up(spec)
@@ -907,7 +908,9 @@ def run_sweep(spec: SweepSpec, out: Path, scheduler: str | None = None, workers:
             steps = int(round(t_end * float(spec.base.controller.rate_hz))) * spec.simulation.substeps
         else:
             steps = int(round(t_end / spec.simulation.dt))
-        steps *= spec.n_samples
+        # only the cases computed in this run (resumed chunks cost nothing now)
+        steps *= sum(len(next(iter(c.values.values()))) for c in chunks if c.index >= 0) - sum(
+            len(next(iter(c.values.values()))) for c in chunks if c.index in resumed_ids)
     result = SweepResult(spec.name, folder, spec.n_samples, int(np.sum(passed == 1.0)),
                          int(np.sum(table["failed"])), resumed, seconds, steps, list(table))
     _write_outputs(spec, table, result, out)
