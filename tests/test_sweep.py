@@ -240,3 +240,24 @@ def test_dask_local_cluster_gives_the_same_results(folder: Path) -> None:
     assert res.n_samples == 10
     assert (folder / "local" / "grid" / "results.csv").read_text() == \
         (folder / "dask" / "grid" / "results.csv").read_text()
+
+
+SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+
+
+def test_shipped_tolerance_sweep_loads() -> None:
+    spec = sweep.load_sweep(SCENARIOS / "sweep-tolerance.yaml")
+    assert spec.grid_shape == (2, 9, 1) and spec.simulation.path == "single"
+
+
+@pytest.mark.parametrize("name", ["sweep-roa.yaml", "sweep-mismatch.yaml"])
+def test_shipped_closed_loop_sweeps_load(name: str) -> None:
+    if not (SCENARIOS / "paper-closed-loop.yaml").exists():
+        pytest.skip("scenarios/paper-closed-loop.yaml (the closed-loop base) is not in this checkout yet")
+    spec = sweep.load_sweep(SCENARIOS / name)
+    assert spec.base.kind == "closed_loop"
+    assert spec.base.controller.model.value == "modified" and spec.base.controller.rate_hz == 1000.0
+    if name == "sweep-roa.yaml":
+        assert spec.grid_shape == (100, 100) and spec.n_samples == 10_000 and spec.simulation.t_end == 10
+    else:
+        assert spec.n_samples == 2000 and "error_size" in spec.samples
