@@ -129,9 +129,10 @@ def paper_comparison(scenario: Scenario) -> list[dict[str, Any]]:
                         + hyp_note)
             elif not disc and abs(as_eq14[key] - paper) <= EXPLAINS_J:
                 status = "explained"
-                text = (f"This scenario takes Table 5's I_1w = {p.I_1w:g} kg m² literally; the paper's T0 "
-                        f"is eq. (14)'s convention I_1w = m_w r_w²/2, which gives {as_eq14[key]:.3f} J "
-                        "(scenario paper-open-loop). A different robot, so a different energy." + hyp_note)
+                text = (f"This scenario takes Table 5's I_1w = {p.I_1w:g} kg m² literally. The paper's T0 "
+                        f"matches eq. (14)'s convention I_1w = m_w r_w²/2 instead, which gives "
+                        f"{as_eq14[key]:.3f} J ({abs(as_eq14[key] - paper):.3f} J from the paper's; scenario "
+                        "paper-open-loop): a different robot, so a different energy." + hyp_note)
             else:
                 status, text = "unexplained", "No computed variant accounts for the difference." + hyp_note
         elif key == "initial_potential":
