@@ -93,7 +93,7 @@ def test_interrupted_sweep_resumes(folder: Path, monkeypatch: pytest.MonkeyPatch
         return real(chunk)
 
     monkeypatch.setattr(sweep, "run_chunk", flaky)
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(sweep.Interrupted, match="1 of 3 chunks kept"):
         sweep.run_sweep_file(spec, folder / "out", workers=1, progress=False)
     assert not (folder / "out" / "grid").exists(), "no half-written report"
     kept = list((folder / "out" / ".grid.partial" / "chunks").glob("chunk-*.npz"))

@@ -807,6 +807,12 @@ def _warm_up(spec: SweepSpec) -> None:
         run_chunk(tiny)
 
 
+class Interrupted(TwbrError):
+    """The user interrupted a sweep; finished chunks are kept for the next run."""
+
+    exit_code = 130
+
+
 @dataclass
 class SweepResult:
     """What ``twbr sweep`` did."""
@@ -891,6 +897,9 @@ def run_sweep(spec: SweepSpec, out: Path, scheduler: str | None = None, workers:
                 done[ch.index] = result
                 if bar is not None:
                     bar.advance(task, len(next(iter(ch.values.values()))))
+        except KeyboardInterrupt:
+            raise Interrupted(f"interrupted: {len(done)} of {len(chunks)} chunks kept in {partial}; "
+                              "run the same command to resume") from None
         finally:
             if bar is not None:
                 bar.stop()
