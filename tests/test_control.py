@@ -90,7 +90,9 @@ def test_controller_lambda_theta_follows_its_model() -> None:
 @pytest.mark.parametrize("model", [Model.MODIFIED, Model.CONVENTIONAL])
 @pytest.mark.parametrize("params", [P, P_OTHER], ids=["table5", "other"])
 @pytest.mark.parametrize("boundary_layer", [None, 0.05])
-def test_reaching_laws_hold_on_own_model(model: Model, params: RobotParams, boundary_layer: float | None) -> None:
+def test_reaching_laws_hold_on_own_model(
+    model: Model, params: RobotParams, boundary_layer: float | None
+) -> None:
     """With its torques applied to its own model, s1 and s3 obey their reaching laws exactly,
     and s2 obeys its law up to the coupling b * edot4 of the zero dynamics."""
     cfg = ControllerConfig(model=model, params=params, boundary_layer=boundary_layer, theta_dot_d=0.7)

@@ -6,7 +6,8 @@ Three sliding-mode subcontrollers act on the control-affine form of eq. (30),
 
 .. math::
     \dot u = \Lambda_u \dot\theta^2 + \Psi_u \dot\gamma^2 + X_u \tau_v + \Phi_u g, \quad
-    \ddot\gamma = \Lambda_\gamma \dot\theta^2 + \Psi_\gamma \dot\gamma^2 + X_\gamma \tau_v + \Phi_\gamma g, \quad
+    \ddot\gamma = \Lambda_\gamma \dot\theta^2 + \Psi_\gamma \dot\gamma^2 + X_\gamma \tau_v
+    + \Phi_\gamma g, \quad
     \ddot\theta = \Lambda_\theta \dot\theta u + \Psi_\theta \dot\gamma\dot\theta + X_\theta \tau_w,
 
 with ``tau_v = tau1 + tau2`` and ``tau_w = tau1 - tau2`` [N m]. Every coefficient comes from
@@ -122,8 +123,8 @@ class Gains:
 
     def as_dict(self) -> dict[str, Any]:
         """Gains as ``{name: value}``; arrays become lists."""
-        return {k: (np.asarray(getattr(self, k)).tolist() if np.ndim(getattr(self, k)) else float(getattr(self, k)))
-                for k in GAIN_KEYS}
+        values = {k: getattr(self, k) for k in GAIN_KEYS}
+        return {k: (np.asarray(v).tolist() if np.ndim(v) else float(v)) for k, v in values.items()}
 
 
 @dataclass(frozen=True)
@@ -301,7 +302,9 @@ def control_law(x: np.ndarray, z: np.ndarray, config: ControllerConfig) -> Contr
     return ControlOutput(tau1, tau2, tau_v, tau_w, s1, s2, s3, udot_d)
 
 
-def advance_controller_state(x: np.ndarray, z: np.ndarray, udot_d: Any, config: ControllerConfig) -> np.ndarray:
+def advance_controller_state(
+    x: np.ndarray, z: np.ndarray, udot_d: Any, config: ControllerConfig
+) -> np.ndarray:
     """Controller state at the next sample: forward Euler over ``dt`` (module docstring)."""
     dt = config.dt
     z = np.asarray(z, dtype=float)
@@ -459,8 +462,9 @@ def simulate_closed_loop(
         States at the output samples; ``extra`` holds :data:`EXTRA_LABELS` at the same samples
         (torques and sliding variables are those computed at the sample and held after it),
         their range over the control samples from the previous output sample to this one
-        (both included; ``tau1_lo``, ``tau1_hi``, ... for :data:`ENVELOPE_LABELS`), and the full-rate summaries
-        ``peak_abs_tau1``, ``peak_abs_tau2`` and ``torque_total_variation`` (one element each).
+        (both included; ``tau1_lo``, ``tau1_hi``, ... for :data:`ENVELOPE_LABELS`), and the
+        full-rate summaries ``peak_abs_tau1``, ``peak_abs_tau2`` and ``torque_total_variation``
+        (one element each).
     """
     plant_model = models.as_model(plant_model)
     if integrator not in INTEGRATORS:
@@ -502,8 +506,9 @@ def simulate_closed_loop(
             prev = (tau1, tau2)
         if j < n_out and out_idx[j] == k:
             states[:, j] = x
-            for name, value in (("tau1", tau1), ("tau2", tau2), ("s1", out.s1), ("s2", out.s2), ("s3", out.s3),
-                                ("tau_v", out.tau_v), ("tau_w", out.tau_w), ("udot_d", out.udot_d), ("work", w)):
+            recorded = {"tau1": tau1, "tau2": tau2, "s1": out.s1, "s2": out.s2, "s3": out.s3,
+                        "tau_v": out.tau_v, "tau_w": out.tau_w, "udot_d": out.udot_d, "work": w}
+            for name, value in recorded.items():
                 extra[name][j] = value
             for i, name in enumerate(CTRL_STATE_LABELS):
                 extra[name][j] = z[i]
@@ -589,8 +594,8 @@ def closed_loop_metrics(traj: Trajectory, config: ControllerConfig) -> dict[str,
         ``work_energy_residual`` [J] (max over the run of ``|E - E0 - W|``); ``balanced``
         (``|gamma(t_end)| < GAMMA_TOL``). Beyond the issue's list, for the path: the heading
         error ``theta - theta_d`` with ``theta_d = theta(0) + thetadot_d t`` (max over the run
-        and final) [rad], the final ``|thetadot - thetadot_d|`` [rad/s], and the centre and radius of the circle the robot traces at
-        the end (:func:`turn_centre`) [m].
+        and final) [rad], the final ``|thetadot - thetadot_d|`` [rad/s], and the centre and
+        radius of the circle the robot traces at the end (:func:`turn_centre`) [m].
     """
     t = traj.t
     gamma = traj.states[Idx.gamma]

@@ -90,7 +90,8 @@ def fig8_theta_dot(results: Sequence[Any]) -> Figure:
         ax_e.plot(tr.t, tr.states[Idx.theta] - th_d, linewidth=0.9, **st)
     refs = sorted({float(r.case.controller.theta_dot_d) for r in results})
     for ref in refs:
-        ax.axhline(ref, color="k", linewidth=0.8, linestyle=(0, (4, 3)), label=rf"$\dot\theta_d$ = {ref:g} rad/s")
+        ax.axhline(ref, color="k", linewidth=0.8, linestyle=(0, (4, 3)),
+                   label=rf"$\dot\theta_d$ = {ref:g} rad/s")
     ax.axvline(TRACKING_FROM, color="#9aa4b1", linewidth=0.6)
     ax.set_xlabel("t [s]")
     ax.set_ylabel(r"$\dot\theta$ [rad/s]")
@@ -130,7 +131,8 @@ def fig10_gamma(results: Sequence[Any]) -> Figure:
     inset = ax.inset_axes([0.5, 0.42, 0.46, 0.5])
     for r, st in zip(results, _styles(results)):
         g = np.abs(r.trajectory.states[Idx.gamma])
-        inset.plot(r.trajectory.t, np.maximum(g, 1e-8), linewidth=0.7, color=st["color"], linestyle=st["linestyle"])
+        inset.plot(r.trajectory.t, np.maximum(g, 1e-8), linewidth=0.7, color=st["color"],
+                   linestyle=st["linestyle"])
     inset.axhline(GAMMA_TOL, color="#1e7b45", linewidth=0.7)
     inset.set_yscale("log")
     inset.set_title(r"$|\gamma|$ [rad], log", fontsize=8)
@@ -142,7 +144,8 @@ def _envelope(ax: Any, traj: Any, key: str, style: dict[str, Any]) -> None:
     """A series at the output samples, over the shaded range of every control sample between."""
     ex = traj.extra
     if f"{key}_lo" in ex:
-        ax.fill_between(traj.t, ex[f"{key}_lo"], ex[f"{key}_hi"], color=style["color"], alpha=0.22, linewidth=0)
+        ax.fill_between(traj.t, ex[f"{key}_lo"], ex[f"{key}_hi"], color=style["color"], alpha=0.22,
+                        linewidth=0)
     ax.plot(traj.t, ex[key], linewidth=0.6, **style)
 
 
@@ -156,7 +159,8 @@ def fig_torques(results: Sequence[Any]) -> Figure:
     for ax, key in zip(axes, ("tau1", "tau2")):
         ax.set_xlabel("t [s]")
         ax.set_ylabel(rf"$\tau_{key[-1]}$ [N m]")
-        ax.set_title(rf"({'ab'[int(key[-1]) - 1]}) $\tau_{key[-1]}$ (wheel {key[-1]})", loc="left", fontsize=10)
+        wheel = key[-1]
+        ax.set_title(rf"({'ab'[int(wheel) - 1]}) $\tau_{wheel}$ (wheel {wheel})", loc="left", fontsize=10)
         _finish(ax)
     axes[0].legend(frameon=False, fontsize=8)
     return fig
@@ -226,24 +230,28 @@ def controller_rows(config: ControllerConfig) -> dict[str, Any]:
 
 #: The choices the paper leaves open, as the report states them (mirrors control's docstring).
 OPEN_CHOICES: tuple[tuple[str, str], ...] = (
-    ("References", "γ_d is constant (0 here, so γ̇_d = γ̈_d = 0); θ_d(t) = θ(0) + θ̇_d t with constant θ̇_d "
-     "(θ̈_d = 0): the heading reference starts at the robot's own heading."),
-    ("Controller states", "u_d (u̇_d from the zero-dynamics law; starts at u(0), so e4(0) = 0), ξ_d (ξ̇_d = u_d, "
-     "starts at 0), ξ (the distance travelled along the heading, ξ̇ = u, dead-reckoned from the sampled u like an "
-     "odometer, starts at 0) and θ_d, each integrated by the controller with forward Euler over one sample."),
-    ("Torque split", "τ1 = (τ_v + τ_w)/2, τ2 = (τ_v − τ_w)/2, inverting the paper's τ_v = τ1 + τ2, τ_w = τ1 − τ2 "
-     "(wheel 1 is the left wheel)."),
-    ("Model terms", "Λ, Ψ, X, Φ of eq. (30) are probed from the controller's own model (models.control_affine_terms), "
-     "not copied from Appendix 2 (whose Λ_u sign and X_θ are wrong: see errata); X_θ = −l/(r_w J) < 0."),
-    ("Zero dynamics", "τ_v eliminated exactly between (30a) and (30b): γ̈ = a_θ θ̇² + a_γ̇ γ̇² + a_g g + (X_γ/X_u) u̇, "
-     "keeping the γ̇² term eq. (40) drops."),
-    ("Longitudinal law", "τ_v keeps eq. (37)'s −c1 ė3 / X_u term that eq. (38) drops, so s1 obeys its reaching law."),
+    ("References", "γ_d is constant (0 here, so γ̇_d = γ̈_d = 0); θ_d(t) = θ(0) + θ̇_d t with constant "
+     "θ̇_d (θ̈_d = 0): the heading reference starts at the robot's own heading."),
+    ("Controller states", "u_d (u̇_d from the zero-dynamics law; starts at u(0), so e4(0) = 0), ξ_d "
+     "(ξ̇_d = u_d, starts at 0), ξ (the distance travelled along the heading, ξ̇ = u, dead-reckoned "
+     "from the sampled u like an odometer, starts at 0) and θ_d, each integrated by the controller "
+     "with forward Euler over one sample."),
+    ("Torque split", "τ1 = (τ_v + τ_w)/2, τ2 = (τ_v − τ_w)/2, inverting the paper's τ_v = τ1 + τ2, "
+     "τ_w = τ1 − τ2 (wheel 1 is the left wheel)."),
+    ("Model terms", "Λ, Ψ, X, Φ of eq. (30) are probed from the controller's own model "
+     "(models.control_affine_terms), not copied from Appendix 2 (whose Λ_u sign and X_θ are wrong: "
+     "see errata); X_θ = −l/(r_w J) < 0."),
+    ("Zero dynamics", "τ_v eliminated exactly between (30a) and (30b): "
+     "γ̈ = a_θ θ̇² + a_γ̇ γ̇² + a_g g + (X_γ/X_u) u̇, keeping the γ̇² term eq. (40) drops."),
+    ("Longitudinal law", "τ_v keeps eq. (37)'s −c1 ė3 / X_u term that eq. (38) drops, so s1 obeys "
+     "its reaching law."),
     ("Rotational law", "−k5 sgn(s3) − k6 s3 (eq. 46), not sgn(s2) as the line above it prints."),
-    ("Sampling", "Control at a fixed rate with zero-order hold; the full state is measured without noise or delay."),
+    ("Sampling", "Control at a fixed rate with zero-order hold; the full state is measured without "
+     "noise or delay."),
     ("Switching", "sgn as printed (sgn(0) = 0) unless a boundary layer φ is set, then sat(s/φ)."),
     ("Torque limit", "Optional, per wheel, applied after the split (each τ_i clipped)."),
-    ("Plant integration", "Classical RK4 with the torques held over each sample (substeps per sample), the motor "
-     "work W integrated alongside; held to solve_ivp (DOP853) in tests/test_control.py."),
+    ("Plant integration", "Classical RK4 with the torques held over each sample (substeps per sample), "
+     "the motor work W integrated alongside; held to solve_ivp (DOP853) in tests/test_control.py."),
 )
 
 
@@ -265,8 +273,14 @@ def _contrast(results: Sequence[Any]) -> dict[str, Any] | None:
             "both_balance": bool(mm.metrics["balanced"] and cm.metrics["balanced"])}
 
 
-def render_closed_loop(result: Any, fig_format: str = "png") -> str:
-    """The closed-loop report of one scenario, as a self-contained HTML string."""
+def render_closed_loop(
+    result: Any, paper_rows: list[dict[str, Any]] | None = None, fig_format: str = "png"
+) -> str:
+    """The closed-loop report of one scenario, as a self-contained HTML string.
+
+    ``paper_rows`` (the open-loop energy comparison) is accepted for the common renderer
+    signature of :data:`twbr_cli.report.RENDERERS` and not used: Sect. 3.4 prints no numbers.
+    """
     from .report import _env, versions
 
     start = time.perf_counter()
@@ -286,7 +300,8 @@ def render_closed_loop(result: Any, fig_format: str = "png") -> str:
                 overrides[f"{c.case_id} controller"] = getattr(c.case.controller.params, key)
         param_rows.append({"key": key, "value": getattr(base, key), "unit": unit, "meaning": meaning,
                            "overrides": overrides})
-    state_rows = [{"key": k, "value": float(s.x0[i]), "unit": STATE_UNITS[k]} for i, k in enumerate(STATE_LABELS)]
+    state_rows = [{"key": k, "value": float(s.x0[i]), "unit": STATE_UNITS[k]}
+                  for i, k in enumerate(STATE_LABELS)]
     return _env.get_template("closed_loop.html").render(
         s=s,
         result=result,
