@@ -482,21 +482,19 @@ def _affine_from(M: Any, f: Any) -> dict[str, Any]:
     return {k: out[k] for k in AFFINE_NAMES}
 
 
-def _zero_dynamics_from(M: Any, f: Any) -> dict[str, Any]:
-    """Eliminate ``tau_v`` between the u and gamma equations with ``udot = u_dot_d``."""
-    s = symbols()
-    ud, _, gdd = _solve_accelerations(M, f)
-    tv = sm.Symbol("tau_v")
-    sub = {s["tau1"]: tv / 2, s["tau2"]: tv / 2}
-    tv_sol = sm.solve(sm.Eq(ud.subs(sub), s["u_dot_d"]), tv)[0]
-    zd = sm.simplify(gdd.subs(sub).subs(tv, tv_sol))
-    thd, gd, g = s["theta_dot"], s["gamma_dot"], s["g"]
+def _zero_dynamics_from(affine: dict[str, Any]) -> dict[str, Any]:
+    """Eliminate ``tau_v`` between (30a) and (30b) with ``udot = u_dot_d``.
+
+    From (30a), ``tau_v = (u_dot_d - Lambda_u thd^2 - Psi_u gd^2 - Phi_u g) / X_u``; put into
+    (30b): each term of (30b) loses ``X_gamma / X_u`` times its (30a) partner.
+    ``tests/test_derive.py::test_zero_dynamics`` redoes the elimination with ``sympy.solve``.
+    """
+    ratio = affine["X_gamma"] / affine["X_u"]
     return {
-        "ZD_theta2": sm.simplify(sm.diff(zd, thd, 2) / 2),
-        "ZD_gamma2": sm.simplify(sm.diff(zd, gd, 2) / 2),
-        "ZD_g": sm.simplify(sm.diff(zd, g)),
-        "ZD_udot": sm.simplify(sm.diff(zd, s["u_dot_d"])),
-        "_full": zd,
+        "ZD_theta2": sm.simplify(affine["Lambda_gamma"] - ratio * affine["Lambda_u"]),
+        "ZD_gamma2": sm.simplify(affine["Psi_gamma"] - ratio * affine["Psi_u"]),
+        "ZD_g": sm.simplify(affine["Phi_gamma"] - ratio * affine["Phi_u"]),
+        "ZD_udot": sm.simplify(ratio),
     }
 
 
@@ -658,9 +656,7 @@ def _compute_derived() -> dict[str, Any]:
     mod = modified_term_of(f)
     for key, ff in (("modified", f), ("conventional", f - sm.Matrix([0, -mod, 0]))):
         out[f"affine_{key}"] = _affine_from(M, ff)
-        zd = _zero_dynamics_from(M, ff)
-        zd.pop("_full")
-        out[f"zero_{key}"] = zd
+        out[f"zero_{key}"] = _zero_dynamics_from(out[f"affine_{key}"])
     del t
     return out
 
@@ -790,6 +786,7 @@ def check_models(samples: int = 2000, seed: int = 0) -> float:
     float
         The largest residual found.
     """
+    _require_sympy()
     from . import models
     from .state import Idx
 
@@ -890,6 +887,10 @@ def render_equations(fmt: str = "text", model: str = "modified") -> str:
     if fmt not in ("text", "markdown", "latex"):
         raise InputError(f"--format: expected text, markdown or latex, got {fmt!r}")
     _require_sympy()
+    try:
+        model = _model_key(model)
+    except ValueError:
+        raise InputError(f"--model: expected modified (MM) or conventional (CM), got {model!r}") from None
     s = symbols()
     eqs = equation_terms(model)
     names = ("longitudinal (14a)", "yaw (14b)", "tilt (14c)")
@@ -901,13 +902,19 @@ def render_equations(fmt: str = "text", model: str = "modified") -> str:
     def txt(e: Any) -> str:
         return sm.sstr(e)
 
+    def join(parts: list[str]) -> str:
+        out = parts[0]
+        for part in parts[1:]:
+            out += f" - {part[1:].lstrip()}" if part.startswith("-") else f" + {part}"
+        return out
+
     note_i1w = ("with a general wheel spin inertia I_1w; eq. (14) as printed is the case "
                 "I_1w = m_w r_w^2/2 (then m_ch + 2 m_w + 2 I_1w/r_w^2 = m_ch + 3 m_w)")
     lines: list[str] = []
     if fmt == "text":
         lines.append(f"Equations of motion ({_model_key(model)} model), derived by Kane = Lagrange,")
         lines.append(note_i1w + ".")
-        lines.append("[[ ... ]] marks the modified term m_ch h sin(gamma) thetadot u.")
+        lines.append("[[ ... ]] marks the modified term m_ch h sin(gamma) thetadot u (absent in CM).")
         lines.append("")
         for name, eq in zip(names, eqs):
             lhs = " + ".join(f"[[ {txt(t)} ]]" if m else f"({txt(t)})" for t, m in eq["lhs"])
@@ -922,7 +929,7 @@ def render_equations(fmt: str = "text", model: str = "modified") -> str:
                      "The **modified term** is boxed.")
         lines.append("")
         for name, eq in zip(names, eqs):
-            lhs = " + ".join(rf"\boxed{{{tex(t)}}}" if m else tex(t) for t, m in eq["lhs"])
+            lhs = join([rf"\boxed{{{tex(t)}}}" if m else tex(t) for t, m in eq["lhs"]])
             lines.append(f"**{name}**")
             lines.append("")
             lines.append(f"$$ {lhs} = {tex(eq['rhs'])} $$")
@@ -933,8 +940,8 @@ def render_equations(fmt: str = "text", model: str = "modified") -> str:
         lines.append(r"\begin{align}")
         rows = []
         for eq in eqs:
-            lhs = " + ".join(rf"\underbrace{{{tex(t)}}}_{{\text{{modified term}}}}" if m else tex(t)
-                             for t, m in eq["lhs"])
+            lhs = join([rf"\underbrace{{{tex(t)}}}_{{\text{{modified term}}}}" if m else tex(t)
+                        for t, m in eq["lhs"]])
             rows.append(f"  {lhs} &= {tex(eq['rhs'])}")
         lines.append(" \\\\\n".join(rows))
         lines.append(r"\end{align}")

@@ -6,6 +6,10 @@ and names the test that shows it. ``status`` is one of:
 
 - ``"confirmed"``: the derivation or a run shows the slip and the test checks it;
 - ``"unexplained"``: the paper's number is not reproduced and no cause is confirmed.
+
+``docs/paper-notes.md`` is generated from :data:`ERRATA` by :func:`render_markdown`
+(``python -m twbr_cli.errata`` rewrites it; ``tests/test_derive.py`` checks it is in sync).
+The ``test`` field names pytest node ids, separated by ``"; "``.
 """
 
 from __future__ import annotations
@@ -15,6 +19,13 @@ from dataclasses import dataclass
 
 @dataclass(frozen=True)
 class Erratum:
+    """One place where the paper disagrees with twbr's derivation or a run.
+
+    Fields: ``id`` (stable slug), ``where`` (equation, table or section of the paper),
+    ``paper`` (what it prints), ``derived`` (what twbr's derivation or run gives),
+    ``consequence``, ``test`` (the pytest node ids that check it) and ``status``.
+    """
+
     id: str
     where: str
     paper: str
@@ -27,19 +38,46 @@ class Erratum:
 ERRATA: tuple[Erratum, ...] = (
     Erratum(
         id="wheel-spin-inertia",
-        where="Eq. (14)/(29) vs Table 5",
-        paper="Coefficients 3 m_w (eq. 14a) and an extra m_w l^2 (eq. 14b); Table 5 lists I_1w = 0.009 kg m^2.",
-        derived="M_u = m_ch + 2 m_w + 2 I_1w/r_w^2 and J holds 2 I_1w l^2/r_w^2: eq. (14) is the case "
-        "I_1w = m_w r_w^2/2 = 0.0479 kg m^2, not Table 5's 0.009 kg m^2.",
-        consequence="Two different robots: with Table 5's I_1w, M_u = 6.318 kg instead of 7.182 kg and the "
-        "initial kinetic energy is 50.63 J instead of 57.55 J. twbr keeps I_1w a parameter and ships both scenarios.",
-        test="tests/test_derive.py::test_eq14_is_disc_wheel_case",
+        where="Eq. (14)/(29) and Appendix 2 vs Table 5",
+        paper="Coefficients 3 m_w (eq. 14a, A_u of Appendix 2) and an extra m_w l^2 (eq. 14b, A_theta); "
+        "Table 5 lists I_1w = 0.009 kg m^2.",
+        derived="Kane and Lagrange with a general wheel spin inertia give M_u = m_ch + 2 m_w + 2 I_1w/r_w^2 "
+        "and a yaw inertia holding 2 I_1w l^2/r_w^2: eq. (14) is the case I_1w = m_w r_w^2/2 = 0.0479 kg m^2, "
+        "not Table 5 value 0.009 kg m^2.",
+        consequence="Two different robots: with Table 5 I_1w, M_u = 6.318 kg instead of 7.182 kg and the "
+        "initial kinetic energy (Table 6) is 50.63 J instead of 57.55 J. twbr keeps I_1w a parameter and ships "
+        "both scenarios.",
+        test="tests/test_derive.py::test_eq14_is_disc_wheel_case; tests/test_derive.py::test_initial_energies",
+    ),
+    Erratum(
+        id="eq13-lagrange-rows",
+        where="Eq. (13a)-(13f), the Lagrange equations with multipliers",
+        paper="(13e) reads I_1w phi1_ddot = tau2 + r_w lambda3; (13f) carries "
+        "-1/2 [-I_xx - m_ch h^2 + I_zz] thetadot^2 sin(2 gamma); (13a) and (13f) print no right-hand side.",
+        derived="The phi2 row is I_1w phi2_ddot = tau2 + r_w lambda3; the gamma row holds "
+        "-1/2 (I_xx + m_ch h^2 - I_zz) sin(2 gamma) thetadot^2 (as eq. 14c does) and equals -(tau1 + tau2); "
+        "the x row equals -sin(theta) lambda1 - cos(theta) (lambda2 + lambda3) (Table 1). Rows (13a)-(13d) agree.",
+        consequence="Slips in the intermediate equations only (possibly in this transcription of the paper): "
+        "eq. (14), which the paper simulates, has the right signs.",
+        test="tests/test_derive.py::test_eq13_lagrange_rows",
+    ),
+    Erratum(
+        id="eq19-wheel-labels",
+        where="Eq. (19)-(21) and Tables 2-3, Kane kinematics of the wheels",
+        paper="B_2, P_2 is called the first wheel, with v^P2 = (u1 + l u2) i_1 and "
+        "omega^B2 = (u1 + l u2)/r_w j_1 + u2 k_1.",
+        derived="With eq. (8), r_w phi1dot = u - l thetadot, the first (left, +l) wheel centre moves at "
+        "(u - l thetadot) i_1: the body the paper calls B_2 is the second (right) wheel.",
+        consequence="A labelling slip: the sums over both wheels in Kane equations are symmetric, so eq. (29) "
+        "is unaffected; twbr assigns tau1 to the wheel of eq. (8) and eq. (14b).",
+        test="tests/test_derive.py::test_wheel_kinematics_eq8_eq19",
     ),
     Erratum(
         id="appendix2-lambda-u",
         where="Appendix 2, Lambda_u",
         paper="Lambda_u = (-B_u C_gamma - A_gamma C_u) / (A_u A_gamma - B_u B_gamma)",
-        derived="Lambda_u = (+B_u C_gamma - A_gamma C_u) / (A_u A_gamma - B_u B_gamma)",
+        derived="Lambda_u = (+B_u C_gamma - A_gamma C_u) / (A_u A_gamma - B_u B_gamma). The other eight "
+        "coefficients of (30a), (30b) and Lambda_theta, Psi_theta agree with the derivation.",
         consequence="The printed sign flips the gyroscopic part of the thetadot^2 feed-forward in tau_v.",
         test="tests/test_derive.py::test_appendix2_coefficients",
     ),
@@ -47,7 +85,7 @@ ERRATA: tuple[Erratum, ...] = (
         id="appendix2-x-theta",
         where="Appendix 2, X_theta = D_theta/A_theta with D_theta = 1/r_w",
         paper="X_theta = 1/(r_w A_theta), with tau_w = tau1 - tau2 (Sect. 3)",
-        derived="Eq. (14b)'s right-hand side l (tau2 - tau1)/r_w gives X_theta = -l/(r_w A_theta)",
+        derived="Eq. (14b) right-hand side l (tau2 - tau1)/r_w gives X_theta = -l/(r_w A_theta)",
         consequence="The printed X_theta has the wrong sign and lacks the factor l: a rotational controller "
         "built on it pushes the heading the wrong way, 5x too weakly for l = 0.2 m.",
         test="tests/test_derive.py::test_appendix2_coefficients",
@@ -56,45 +94,113 @@ ERRATA: tuple[Erratum, ...] = (
         id="eq38-c1-term",
         where="Eq. (38) vs eq. (37)",
         paper="tau_v omits the term in c1 edot3 that eq. (37) carries.",
-        derived="Setting eq. (37) equal to -k1 sgn(s1) - k2 s1 gives an extra -c1 edot3 / X_u in tau_v.",
-        consequence="Without it s1 does not obey the exponential reaching law; twbr's controller keeps the term.",
-        test="tests/test_control.py",
+        derived="Setting eq. (37) equal to -k1 sgn(s1) - k2 s1 and solving for tau_v gives an extra "
+        "-c1 edot3 / X_u.",
+        consequence="Without it s1 does not obey the exponential reaching law; twbr controller keeps the term.",
+        test="tests/test_derive.py::test_eq38_reaching_law_algebra; tests/test_control.py::test_eq38_c1_term_kept",
     ),
     Erratum(
         id="eq40-zero-dynamics",
-        where="Eq. (40), the zero dynamics",
+        where="Eq. (40), the zero dynamics (and eq. 42, 43 built on it)",
         paper="gamma_ddot = (Lambda_gamma - X_gamma Lambda_u/X_u) thetadot^2 - (C_u/A_gamma) g + (X_gamma/X_u) udot_d",
-        derived="Eliminating tau_v between (30a) and (30b) also leaves (Psi_gamma - X_gamma Psi_u/X_u) gammadot^2, "
-        "and the gravity term is m_ch h sin(gamma) g / (A_gamma + r_w m_ch h cos(gamma)), not / A_gamma.",
-        consequence="The printed zero dynamics drops a gammadot^2 term and has the wrong denominator; twbr's "
-        "zero-dynamics controller uses the eliminated form from its own model.",
-        test="tests/test_derive.py::test_zero_dynamics",
+        derived="Eliminating tau_v between (30a) and (30b) also leaves (Psi_gamma - X_gamma Psi_u/X_u) gammadot^2 "
+        "= r_w m_ch h sin(gamma) gammadot^2 / (A_gamma + r_w m_ch h cos(gamma)), and the gravity term is "
+        "m_ch h sin(gamma) g / (A_gamma + r_w m_ch h cos(gamma)), not / A_gamma. The thetadot^2 and udot_d "
+        "terms agree (given the derived Lambda_u).",
+        consequence="The printed zero dynamics drops a gammadot^2 term and has the wrong denominator; twbr "
+        "zero-dynamics controller uses the eliminated form from its own model. The elimination is singular "
+        "where X_u = 0, cos(gamma) = -A_gamma/(r_w m_ch h) (|gamma| = 2.58 rad for Table 5).",
+        test="tests/test_derive.py::test_zero_dynamics; tests/test_control.py::test_zero_dynamics_is_exact_elimination",
     ),
     Erratum(
         id="eq46-sgn-s2",
         where="Sect. 3.3, the reaching law above eq. (46)",
         paper="s3dot = -k5 sgn(s2) - k6 s2",
-        derived="The rotational surface is s3: s3dot = -k5 sgn(s3) - k6 s3, as eq. (46) itself uses.",
+        derived="The rotational surface is s3: eq. (46) solves s3dot = -k5 sgn(s3) - k6 s3 (and not the printed "
+        "law in s2).",
         consequence="A typo; twbr uses s3 (as eq. 46 does).",
-        test="tests/test_control.py",
+        test="tests/test_derive.py::test_eq46_reaching_law_algebra; tests/test_control.py::test_eq46_uses_s3_not_s2",
     ),
     Erratum(
         id="initial-potential-energy",
         where="Sect. 2.4, initial potential energy",
-        paper="9.78 J",
-        derived="Eq. (12) with Table 5 and gamma0 = pi/2: m_ch g h (1 + cos gamma0) = 7.83 J.",
-        consequence="Not reproduced, cause not confirmed. h = 0.25 m instead of Table 5's 0.2 m would give "
-        "9.785 J and a kinetic energy of 57.575 J, both the paper's numbers if truncated to two decimals; "
+        paper="9.78 J (and 57.57 J kinetic, 67.35 J total)",
+        derived="Eq. (12), which the derived potential energy equals up to a constant, with Table 5 and "
+        "gamma0 = pi/2 gives m_ch g h (1 + cos gamma0) = 7.83 J. The kinetic energy is 57.55 J with "
+        "eq. (14) convention (50.63 J with Table 5 I_1w).",
+        consequence="Not reproduced, cause not confirmed. h = 0.25 m instead of Table 5 value 0.2 m would give "
+        "9.785 J and a kinetic energy of 57.575 J, both the paper numbers if truncated to two decimals; "
         "this is a hypothesis the paper gives no way to confirm.",
-        test="tests/test_runner.py::test_paper_regression",
+        test="tests/test_derive.py::test_initial_energies; tests/test_runner.py::test_paper_regression",
         status="unexplained",
     ),
     Erratum(
         id="table5-g-unit",
         where="Table 5, unit of g",
         paper="m^2 s^-1",
-        derived="m s^-2",
+        derived="m s^-2: eq. (12) m_ch g h is an energy only then.",
         consequence="A typo in the unit only; the value 9.81 is used.",
-        test="(dimensional; no test)",
+        test="tests/test_derive.py::test_table5_g_unit",
     ),
 )
+
+
+def node_ids(erratum: Erratum) -> list[str]:
+    """The pytest node ids an erratum names (``"path::name"``)."""
+    return [t.strip() for t in erratum.test.split(";") if t.strip()]
+
+
+def render_markdown(errata: tuple[Erratum, ...] = ERRATA) -> str:
+    """``docs/paper-notes.md``: the errata ledger as Markdown."""
+    lines = [
+        "# Paper notes: the errata ledger",
+        "",
+        "<!-- Generated from twbr_cli/errata.py by `python -m twbr_cli.errata`; do not edit by hand. -->",
+        "",
+        "Each entry is a place where Ghaffari, Shariati & Shamekhi's printed equations, appendix formulas or",
+        "reported numbers disagree with twbr's own derivation (`twbr_cli/derive.py`: Kane's and Lagrange's",
+        "methods in sympy.physics.mechanics, shown identical) or with a run, and names the test that shows it.",
+        "Only what the derivation or a run confirms is listed; *unexplained* marks a number twbr could not",
+        "reproduce and whose cause it could not confirm. The paper was read in a Markdown transcription",
+        "(`shared/paper/`), so a purely typographic slip may be the transcription's.",
+        "",
+        "`twbr derive` prints the derived equations; `twbr derive --check` holds twbr's numerical models",
+        "(and `models.control_affine_terms`, the controller's Appendix 2 coefficients) to them.",
+        "",
+        "| id | where | status |",
+        "|---|---|---|",
+    ]
+    for e in errata:
+        lines.append(f"| [{e.id}](#{e.id}) | {e.where} | {e.status} |")
+    lines.append("")
+    for e in errata:
+        lines += [
+            f"## {e.id}",
+            "",
+            f"- **Where:** {e.where}",
+            f"- **Paper prints:** {e.paper}",
+            f"- **Derivation / run gives:** {e.derived}",
+            f"- **Consequence:** {e.consequence}",
+            "- **Test:** " + ", ".join(f"`{t}`" for t in node_ids(e)),
+            f"- **Status:** {e.status}",
+            "",
+        ]
+    return "\n".join(lines)
+
+
+def write_paper_notes(path: str = "docs/paper-notes.md") -> None:
+    """Write :func:`render_markdown` to ``path`` (through a temporary file, then moved)."""
+    import os
+    import tempfile
+    from pathlib import Path
+
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=".paper-notes-", suffix=".tmp")
+    with os.fdopen(fd, "w") as fh:
+        fh.write(render_markdown())
+    os.replace(tmp, target)
+
+
+if __name__ == "__main__":  # python -m twbr_cli.errata
+    write_paper_notes()
