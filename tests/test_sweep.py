@@ -261,3 +261,20 @@ def test_shipped_closed_loop_sweeps_load(name: str) -> None:
         assert spec.grid_shape == (100, 100) and spec.n_samples == 10_000 and spec.simulation.t_end == 10
     else:
         assert spec.n_samples == 2000 and "error_size" in spec.samples
+
+
+def test_closed_loop_single_path_matches_batch(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """path: single runs control.simulate_closed_loop per case; the batch path agrees with it."""
+    base = _closed_loop_base()
+    monkeypatch.setattr(sweep, "_load_base", lambda path, case: (base, "closed"))
+    text = CLOSED.replace("chunk_size: 3}", "chunk_size: 3, path: PATH}")
+    rows = {}
+    for path in ("single", "batch"):
+        spec_text = text.replace("PATH", path).replace("name: cl", f"name: {path}")
+        spec = sweep.load_sweep(write(folder, f"{path}.yaml", spec_text))
+        sweep.run_sweep(spec, folder / "out", workers=1, progress=False)
+        rows[path] = read_csv(folder / "out" / path / "results.csv")
+    for a, b in zip(rows["single"], rows["batch"]):
+        assert float(a["final_gamma"]) == pytest.approx(float(b["final_gamma"]), abs=1e-9)
+        assert float(a["peak_abs_tau1"]) == pytest.approx(float(b["peak_abs_tau1"]), rel=1e-9)
+        assert a["passed"] == b["passed"]
