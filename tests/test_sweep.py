@@ -167,6 +167,8 @@ def test_random_samples_are_seeded_and_relative(folder: Path) -> None:
         (GRID.replace("  model: [modified, conventional]\n", "  controller.gains.k1: [1, 2]\n"),
          "line 7: grid.controller.gains.k1: the base case is open loop"),
         (GRID.replace("base: base.yaml", "base: nothere.yaml"), "line 2: base: the base scenario does not load"),
+        (GRID.replace("model: [modified, conventional]", "integration.rtol: [1.0e-6]"),
+         "line 4: simulation.path: integration.rtol varies only with path: single"),
         ("name: [1\n", "not valid YAML"),
     ],
 )
@@ -206,6 +208,7 @@ grid:
   controller.gains.k2: [2.0, 4.0]
   controller.model: [modified, conventional]
   initial_state.gamma: [0.1, 0.3]
+  controller.rate_hz: [500, 1000]
 success: {metric: final_abs_gamma, below: 0.5}
 """
 
@@ -215,15 +218,15 @@ def test_closed_loop_sweep_varies_controller_separately(folder: Path, monkeypatc
     base = _closed_loop_base()
     monkeypatch.setattr(sweep, "_load_base", lambda path, case: (base, "closed"))
     spec = sweep.load_sweep(write(folder, "cl.yaml", CLOSED))
-    assert spec.n_samples == 16
+    assert spec.n_samples == 32
     sweep.run_sweep(spec, folder / "out", workers=1, progress=False)
     rows = read_csv(folder / "out" / "cl" / "results.csv")
     from twbr_cli import batch
 
-    for r in (rows[0], rows[7], rows[13]):
+    for r in (rows[0], rows[7], rows[13], rows[30]):
         cfg = base.controller.replace(
             model=r["controller.model"], params=base.params.replace(m_ch=float(r["controller.params.m_ch"])),
-            gains=control.Gains(k2=float(r["controller.gains.k2"])))
+            gains=control.Gains(k2=float(r["controller.gains.k2"])), rate_hz=float(r["controller.rate_hz"]))
         x0 = base.x0.copy()
         x0[3] = float(r["initial_state.gamma"])
         direct = batch.simulate_closed_loop_batch("MM", base.params, x0, cfg, 1.0)

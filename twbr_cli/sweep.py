@@ -80,6 +80,8 @@ DISTRIBUTIONS = ("uniform", "normal", "loguniform")
 TOP_KEYS = ("name", "title", "description", "base", "case", "simulation", "grid", "random", "success", "report")
 SIMULATION_KEYS = ("path", "t_end", "dt", "substeps", "backend", "chunk_size")
 PATHS = ("batch", "single")
+#: Keys a batch holds as one value (run_chunk splits a chunk into sub-batches by them).
+SCALAR_PER_BATCH = ("controller.model", "controller.rate_hz")
 
 
 # --------------------------------------------------------------------------- located YAML
@@ -553,9 +555,12 @@ def parse_sweep(text: str, source: str, folder: Path) -> SweepSpec:
                 _int(e["bins"], f"{path}.bins", problems, minimum=1)
             report[section].append(dict(e))
 
-    if base is not None and base.kind == "open_loop" and simulation.path == "batch":
-        if any(k.startswith("integration.") and k != "integration.t_end" for k in varied):
-            problems.add("simulation.path", "integration.* (solver settings) vary only with path: single")
+    if simulation.path == "batch":
+        for k in varied:
+            if k.startswith("integration."):
+                problems.add("simulation.path", f"{k} varies only with path: single (the batch path steps at "
+                             "a fixed dt; set its span with simulation.t_end)")
+                break
     if problems.items:
         raise InputError(problems.items, source)
     assert base is not None
@@ -637,8 +642,8 @@ def _batch_values(values: dict[str, np.ndarray]) -> dict[str, Any]:
     for k, v in values.items():
         if k == "model":
             out[k] = np.array([models.as_model(m).coupling for m in v])
-        elif k == "controller.model":
-            out[k] = str(v[0])  # one model per sub-batch (run_chunk splits by it)
+        elif k in SCALAR_PER_BATCH:
+            out[k] = v[0] if k == "controller.model" else float(v[0])  # one value per sub-batch
         else:
             out[k] = np.asarray(v, float)
     return out
@@ -687,17 +692,17 @@ def run_chunk(chunk: Chunk) -> dict[str, np.ndarray]:
         out = {k: np.array([r.get(k, math.nan) for r in rows], float) for k in keys}
         out["failed"] = np.array([1.0 if "error" in r else 0.0 for r in rows])
         return out
-    if "controller.model" in chunk.values and len(set(np.asarray(chunk.values["controller.model"]).tolist())) > 1:
-        # ControllerConfig holds one model: run each controller model's cases as a sub-batch
-        models_ = np.asarray(chunk.values["controller.model"])
-        parts: dict[str, np.ndarray] = {}
-        for m in sorted(set(models_.tolist())):
-            sel = models_ == m
-            sub = {k: np.asarray(v)[sel] for k, v in chunk.values.items()}
-            res_m = run_chunk(dataclasses.replace(chunk, values=sub))
-            for k, v in res_m.items():
-                parts.setdefault(k, np.full(n, math.nan))[sel] = v
-        return parts
+    for key in SCALAR_PER_BATCH:
+        if key in chunk.values and len(set(np.asarray(chunk.values[key]).tolist())) > 1:
+            # ControllerConfig holds one model and one rate: run each value's cases as a sub-batch
+            col = np.asarray(chunk.values[key])
+            parts: dict[str, np.ndarray] = {}
+            for value in sorted(set(col.tolist())):
+                sel = col == value
+                sub = {k: np.asarray(v)[sel] for k, v in chunk.values.items()}
+                for k, v in run_chunk(dataclasses.replace(chunk, values=sub)).items():
+                    parts.setdefault(k, np.full(n, math.nan))[sel] = v
+            return parts
     case = _apply(base, _batch_values(chunk.values))
     x0 = case.x0 if case.x0.ndim == 2 else np.repeat(case.x0[:, None], n, axis=1)
     if base.kind == "open_loop":
