@@ -458,6 +458,18 @@ def test_cli_derive_formats_mark_the_modified_term(fmt: str, marker: str) -> Non
     assert cm.exit_code == 0 and marker not in cm.output
 
 
+def test_rendered_terms_are_the_derived_equations() -> None:
+    """What ``twbr derive`` prints (lhs terms = rhs) is the derived M vdot = f, term for term."""
+    acc = sm.Matrix([S["u_dot"], S["theta_ddot"], S["gamma_ddot"]])
+    for model in ("modified", "conventional"):
+        M, f = derive.equations(model)
+        eqs = derive.equation_terms(model)
+        for row, eq in zip(M * acc - f, eqs):
+            assert _zero(sum(t for t, _ in eq["lhs"]) - eq["rhs"] - row)
+        marked = [t for eq in eqs for t, m in eq["lhs"] if m]
+        assert len(marked) == (1 if model == "modified" else 0)
+
+
 def test_cli_derive_bad_options() -> None:
     result = runner.invoke(app, ["derive", "--format", "html"])
     assert result.exit_code == 2 and "--format" in result.output

@@ -839,6 +839,17 @@ _PRETTY = {"theta_dot": r"\dot\theta", "gamma_dot": r"\dot\gamma", "u_dot": r"\d
            "r_w": r"r_w"}
 
 
+def _paper_form(coef: Any) -> Any:
+    """A mass-matrix entry grouped as the paper writes it: ``I_zz cos^2`` rather than
+    ``I_zz - I_zz sin^2``, then collected in ``sin^2(gamma)`` (the value is unchanged)."""
+    s = symbols()
+    sin2 = sm.sin(s["gamma"]) ** 2
+    e = sm.expand(coef)
+    if (-s["I_zz"] * sin2) in sm.Add.make_args(e) and s["I_zz"] in sm.Add.make_args(e):
+        e = e + s["I_zz"] * sin2 - s["I_zz"] + s["I_zz"] * sm.cos(s["gamma"]) ** 2
+    return sm.collect(e, sin2)
+
+
 def equation_terms(model: str = "modified") -> list[dict[str, Any]]:
     """The three derived equations in the form of eq. (14): ``lhs terms = rhs``.
 
@@ -858,14 +869,14 @@ def equation_terms(model: str = "modified") -> list[dict[str, Any]]:
         lhs: list[tuple[Any, bool]] = []
         for j in range(3):
             if M[i, j] != 0:
-                lhs.append((sm.factor_terms(M[i, j]) * acc[j], False))
+                lhs.append((_paper_form(M[i, j]) * acc[j], False))
         f0 = sm.expand(f[i].subs({s["tau1"]: 0, s["tau2"]: 0}))
         rest = -f0
         if i == 1 and rest.has(s["u"]):
             rest = sm.expand(rest - mod)
         for term in sm.Add.make_args(sm.collect(rest, [s["theta_dot"], s["gamma_dot"]])):
             if term != 0:
-                lhs.append((term, False))
+                lhs.append((sm.factor_terms(sm.trigsimp(term)), False))
         if i == 1 and _model_key(model) == "modified":
             lhs.append((mod, True))
         rhs = sm.expand(f[i] - f[i].subs({s["tau1"]: 0, s["tau2"]: 0}))
