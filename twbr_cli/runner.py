@@ -272,6 +272,7 @@ class IndexEntry:
     href: str
     passed: bool
     error: str = ""
+    cases: dict[str, bool] = field(default_factory=dict)
 
 
 def reproduce_paper(scenarios_dir: Path | str, out: Path | str = "reports") -> bool:
@@ -285,7 +286,7 @@ def reproduce_paper(scenarios_dir: Path | str, out: Path | str = "reports") -> b
     from . import report
 
     scenarios_dir, out = Path(scenarios_dir), Path(out)
-    files = sorted(scenarios_dir.glob("paper-*.yaml"))
+    files = sorted(scenarios_dir.glob("paper-*.yaml"), key=lambda f: f.stem)
     if not files:
         raise InputError(f"{scenarios_dir}: no paper-*.yaml scenario files")
     problems: list[str] = []
@@ -317,5 +318,6 @@ def reproduce_paper(scenarios_dir: Path | str, out: Path | str = "reports") -> b
 
 def _entry_from_summary(out: Path, name: str) -> IndexEntry:
     summary = json.loads((out / name / "summary.json").read_text(encoding="utf-8"))
+    cases = {cid: bool(c.get("passed", False)) for cid, c in summary.get("cases", {}).items()}
     return IndexEntry(name=summary.get("scenario", name), title=summary.get("title", name),
-                      href=f"{name}/index.html", passed=bool(summary.get("passed", False)))
+                      href=f"{name}/index.html", passed=bool(summary.get("passed", False)), cases=cases)
