@@ -207,3 +207,11 @@ def test_reproduce_paper_validates_everything_first(tmp_path: Path) -> None:
     assert not (tmp_path / "reports").exists()
     with pytest.raises(InputError, match="no paper-"):
         runner.reproduce_paper(tmp_path, tmp_path / "reports")
+
+
+def test_every_case_kind_has_a_parser_runner_and_report() -> None:
+    """Adding a case kind means one entry in each registry (scenario, runner, report)."""
+    from twbr_cli import scenario
+
+    assert set(scenario.CASE_KINDS) == set(runner.CASE_RUNNERS)
+    assert set(runner.CASE_RUNNERS) <= set(report.RENDERERS) | {"mixed"}
