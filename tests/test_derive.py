@@ -209,7 +209,8 @@ def test_eq13_lagrange_rows() -> None:
                                                    + gdd * cg * st + thdd * sg * ct)
         - (ct * l1 - st * l2 - st * l3),
         "13c": 2 * (m_w * l**2 + I_2w) * thdd + (I_xx + m_ch * h**2) * sg**2 * thdd + I_zz * cg**2 * thdd
-        + (m_ch * h**2 + I_xx - I_zz) * sm.sin(2 * ga) * thd * gd + m_ch * h * (-st * sg * xdd + sg * ct * ydd)
+        + (m_ch * h**2 + I_xx - I_zz) * sm.sin(2 * ga) * thd * gd
+        + m_ch * h * (-st * sg * xdd + sg * ct * ydd)
         - l * (l2 - l3),
         "13d": I_1w * p1dd - (tau1 + r_w * l2),
         "13e": I_1w * p1dd - (tau2 + r_w * l3),  # as printed: phi1 where phi2 belongs
@@ -217,7 +218,8 @@ def test_eq13_lagrange_rows() -> None:
         - sm.Rational(1, 2) * (-I_xx - m_ch * h**2 + I_zz) * thd**2 * sm.sin(2 * ga)
         - m_ch * h * (yd * thd * cg * ct) - m_ch * g * h * sg - (-tau1 - tau2),
     }
-    rows = dict(zip(("13a", "13b", "13c", "13f", "13d", "13e"), eom))  # Robot.q order: x y theta gamma phi1 phi2
+    # Robot.q order: x y theta gamma phi1 phi2
+    rows = dict(zip(("13a", "13b", "13c", "13f", "13d", "13e"), eom))
     agree = {k for k in printed if _zero(printed[k] - rows[k])}
     assert agree == {"13a", "13b", "13c", "13d"}
     assert _zero(rows["13e"] - (I_1w * p2dd - tau2 - r_w * l3))  # the phi2 row
@@ -233,7 +235,8 @@ def test_eq11_kinetic_energy_and_eq12_potential() -> None:
     x, y, th, ga, p1, p2 = robot.q
     xd, yd, thd, gd, p1d, p2d = robot.qd
     m_ch, m_w, I_xx, I_yy, I_zz, I_1w, I_2w, g, r_w, l, h = _params_syms()
-    eq11 = ((2 * m_w + m_ch) / 2 * (xd**2 + yd**2) + I_1w / 2 * (p1d**2 + p2d**2) + (I_2w + m_w * l**2) * thd**2
+    eq11 = ((2 * m_w + m_ch) / 2 * (xd**2 + yd**2) + I_1w / 2 * (p1d**2 + p2d**2)
+            + (I_2w + m_w * l**2) * thd**2
             + (I_xx + m_ch * h**2) / 2 * thd**2 * sm.sin(ga) ** 2 + (I_yy + h**2 * m_ch) / 2 * gd**2
             + I_zz / 2 * thd**2 * sm.cos(ga) ** 2
             + m_ch * h * gd * sm.cos(ga) * (xd * sm.cos(th) + yd * sm.sin(th))
@@ -389,7 +392,8 @@ def test_zero_dynamics() -> None:
     ref = models.control_affine_terms(gam, p)
     num = derive.appendix2_numeric(gam, p)
     ratio = ref["X_gamma"] / ref["X_u"]
-    np.testing.assert_allclose(ref["Psi_gamma"] - ratio * ref["Psi_u"], num["ZD_gamma2"], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(ref["Psi_gamma"] - ratio * ref["Psi_u"], num["ZD_gamma2"],
+                               rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(ref["Phi_gamma"] - ratio * ref["Phi_u"], num["ZD_g"], rtol=1e-9, atol=1e-12)
     # the elimination is singular where X_u = 0: cos(gamma) = -A_gamma / (r_w m_ch h)
     gam_sing = np.arccos(-p.A_gamma / (p.r_w * p.m_ch * p.h))
@@ -413,7 +417,8 @@ def test_eq46_reaching_law_algebra() -> None:
     """Errata eq46-sgn-s2: eq. (46) makes s3dot = -k5 sgn(s3) - k6 s3, not the printed law in s2."""
     Lt, Pt, Xt, thd, u, gd, thdd_d, c3, e1d, k5, k6, sg3, s3, sg2, s2 = sm.symbols(
         "Lambda_theta Psi_theta X_theta thd u gd thdd_d c3 e1dot k5 k6 sgn_s3 s3 sgn_s2 s2")
-    tau_w = -Lt / Xt * thd * u - Pt / Xt * gd * thd + thdd_d / Xt - c3 / Xt * e1d - k5 / Xt * sg3 - k6 / Xt * s3
+    tau_w = (-Lt / Xt * thd * u - Pt / Xt * gd * thd + thdd_d / Xt - c3 / Xt * e1d
+             - k5 / Xt * sg3 - k6 / Xt * s3)  # eq. (46)
     s3dot = Lt * thd * u + Pt * gd * thd + Xt * tau_w - thdd_d + c3 * e1d  # eq. (45)
     assert sm.simplify(s3dot - (-k5 * sg3 - k6 * s3)) == 0
     assert sm.simplify(s3dot - (-k5 * sg2 - k6 * s2)) != 0

@@ -26,10 +26,17 @@ equations are projected on the admissible motions ``qdot = S(q) (u, thetadot, ga
 which removes the multipliers. Both end in ``M(gamma) vdot = f`` over
 ``v = (u, thetadot, gammadot)``, the canonical form of :mod:`twbr_cli.models`.
 
-Everything slow (the two derivations, the simplifications, Appendix 2) is cached as
+Everything slow (the two derivations, the simplifications, Appendix 2: ~30 s) is cached as
 ``srepr`` text in ``$XDG_CACHE_HOME/twbr`` (default ``~/.cache/twbr``), in a file whose
 name holds a hash of this module's source and the sympy version, so a stale cache cannot
-be read. Set ``TWBR_NO_CACHE=1`` to bypass it.
+be read (a corrupt one is rebuilt). Set ``TWBR_NO_CACHE=1`` to bypass it. The cache holds
+the derived expressions only; ``tests/test_derive.py`` also redoes both derivations from
+scratch and compares them with it.
+
+Public functions: :func:`derive_kane`, :func:`derive_lagrange` (``-> (M, f)``),
+:func:`equations` (cached, MM or CM), :func:`appendix2_coefficients` /
+:func:`appendix2_numeric` (eq. 30 and the zero dynamics), :func:`energy_rate_identity`,
+:func:`check_models` and :func:`render_equations` (``twbr derive``).
 
 This module needs sympy (the ``derive`` extra: ``pip install twbr[derive]``); the rest of
 twbr does not import it.
@@ -299,12 +306,10 @@ def lagrangian(robot: Robot | None = None) -> tuple[Any, Any, Any]:
     potential energy from the geometry (eq. 12 up to a constant).
     """
     robot = robot or build_robot()
-    s = symbols()
     T = me.kinetic_energy(robot.N, *robot.bodies)
-    z = robot.No
-    U = sum(load[1].dot(-robot.N.z) * load[0].pos_from(z).dot(robot.N.z) for load in robot.gravity)
-    U = sm.simplify(U) * 1  # m g (r_w + h cos gamma) + 2 m_w g r_w
-    _ = s
+    # sum of weight x height over the bodies: m_ch g (r_w + h cos gamma) + 2 m_w g r_w
+    U = sm.simplify(sum(force.dot(-robot.N.z) * point.pos_from(robot.No).dot(robot.N.z)
+                        for point, force in robot.gravity))
     return T - U, T, U
 
 
@@ -374,7 +379,8 @@ def models_doc_equations() -> tuple[Any, Any]:
     """
     s = symbols()
     m_ch, m_w, I_xx, I_yy, I_zz, I_1w, I_2w, g, r_w, l, h = (s[k] for k in PARAM_KEYS)
-    ga, u, thd, gd, tau1, tau2, c = (s[k] for k in ("gamma", "u", "theta_dot", "gamma_dot", "tau1", "tau2", "c"))
+    ga, u, thd, gd, tau1, tau2, c = (
+        s[k] for k in ("gamma", "u", "theta_dot", "gamma_dot", "tau1", "tau2", "c"))
     A = I_yy + m_ch * h**2
     K = I_xx + m_ch * h**2 - I_zz
     B = m_ch * h * sm.cos(ga)
@@ -647,7 +653,6 @@ def _compute_derived() -> dict[str, Any]:
     Ml, fl = derive_lagrange(robot)
     _, T, U = lagrangian(robot)
     S = admissible_motions(robot)
-    t = me.dynamicsymbols._t
     u, v, wth, wg, w1, w2 = robot.speeds
     qd_sub = dict(zip(robot.qd, S * sm.Matrix([u, wth, wg])))
     T_red = sm.simplify(robot.to_plain(T.subs(qd_sub)))
@@ -657,7 +662,6 @@ def _compute_derived() -> dict[str, Any]:
     for key, ff in (("modified", f), ("conventional", f - sm.Matrix([0, -mod, 0]))):
         out[f"affine_{key}"] = _affine_from(M, ff)
         out[f"zero_{key}"] = _zero_dynamics_from(out[f"affine_{key}"])
-    del t
     return out
 
 
@@ -676,7 +680,8 @@ def _deserialise(text: str) -> dict[str, Any]:
     def load(s: str) -> Any:
         return eval(s, ns)  # noqa: S307 - our own srepr, written by this module
 
-    return {k: (load(v) if isinstance(v, str) else {kk: load(vv) for kk, vv in v.items()}) for k, v in raw.items()}
+    return {k: (load(v) if isinstance(v, str) else {kk: load(vv) for kk, vv in v.items()})
+            for k, v in raw.items()}
 
 
 @functools.lru_cache(maxsize=None)

@@ -42,12 +42,13 @@ ERRATA: tuple[Erratum, ...] = (
         paper="Coefficients 3 m_w (eq. 14a, A_u of Appendix 2) and an extra m_w l^2 (eq. 14b, A_theta); "
         "Table 5 lists I_1w = 0.009 kg m^2.",
         derived="Kane and Lagrange with a general wheel spin inertia give M_u = m_ch + 2 m_w + 2 I_1w/r_w^2 "
-        "and a yaw inertia holding 2 I_1w l^2/r_w^2: eq. (14) is the case I_1w = m_w r_w^2/2 = 0.0479 kg m^2, "
-        "not Table 5 value 0.009 kg m^2.",
+        "and a yaw inertia holding 2 I_1w l^2/r_w^2: eq. (14) is the case I_1w = m_w r_w^2/2 = 0.0479 kg "
+        "m^2, not Table 5 value 0.009 kg m^2.",
         consequence="Two different robots: with Table 5 I_1w, M_u = 6.318 kg instead of 7.182 kg and the "
-        "initial kinetic energy (Table 6) is 50.63 J instead of 57.55 J. twbr keeps I_1w a parameter and ships "
-        "both scenarios.",
-        test="tests/test_derive.py::test_eq14_is_disc_wheel_case; tests/test_derive.py::test_initial_energies",
+        "initial kinetic energy (Table 6) is 50.63 J instead of 57.55 J. twbr keeps I_1w a parameter and "
+        "ships both scenarios.",
+        test="tests/test_derive.py::test_eq14_is_disc_wheel_case; "
+            "tests/test_derive.py::test_initial_energies",
     ),
     Erratum(
         id="eq13-lagrange-rows",
@@ -56,7 +57,8 @@ ERRATA: tuple[Erratum, ...] = (
         "-1/2 [-I_xx - m_ch h^2 + I_zz] thetadot^2 sin(2 gamma); (13a) and (13f) print no right-hand side.",
         derived="The phi2 row is I_1w phi2_ddot = tau2 + r_w lambda3; the gamma row holds "
         "-1/2 (I_xx + m_ch h^2 - I_zz) sin(2 gamma) thetadot^2 (as eq. 14c does) and equals -(tau1 + tau2); "
-        "the x row equals -sin(theta) lambda1 - cos(theta) (lambda2 + lambda3) (Table 1). Rows (13a)-(13d) agree.",
+        "the x row equals -sin(theta) lambda1 - cos(theta) (lambda2 + lambda3) (Table 1). Rows "
+        "(13a)-(13d) agree.",
         consequence="Slips in the intermediate equations only (possibly in this transcription of the paper): "
         "eq. (14), which the paper simulates, has the right signs.",
         test="tests/test_derive.py::test_eq13_lagrange_rows",
@@ -68,8 +70,8 @@ ERRATA: tuple[Erratum, ...] = (
         "omega^B2 = (u1 + l u2)/r_w j_1 + u2 k_1.",
         derived="With eq. (8), r_w phi1dot = u - l thetadot, the first (left, +l) wheel centre moves at "
         "(u - l thetadot) i_1: the body the paper calls B_2 is the second (right) wheel.",
-        consequence="A labelling slip: the sums over both wheels in Kane equations are symmetric, so eq. (29) "
-        "is unaffected; twbr assigns tau1 to the wheel of eq. (8) and eq. (14b).",
+        consequence="A labelling slip: the sums over both wheels in Kane equations are symmetric, so eq. "
+        "(29) is unaffected; twbr assigns tau1 to the wheel of eq. (8) and eq. (14b).",
         test="tests/test_derive.py::test_wheel_kinematics_eq8_eq19",
     ),
     Erratum(
@@ -96,30 +98,36 @@ ERRATA: tuple[Erratum, ...] = (
         paper="tau_v omits the term in c1 edot3 that eq. (37) carries.",
         derived="Setting eq. (37) equal to -k1 sgn(s1) - k2 s1 and solving for tau_v gives an extra "
         "-c1 edot3 / X_u.",
-        consequence="Without it s1 does not obey the exponential reaching law; twbr controller keeps the term.",
-        test="tests/test_derive.py::test_eq38_reaching_law_algebra; tests/test_control.py::test_eq38_c1_term_kept",
+        consequence="Without it s1 does not obey the exponential reaching law; twbr controller keeps the "
+            "term.",
+        test="tests/test_derive.py::test_eq38_reaching_law_algebra; "
+            "tests/test_control.py::test_eq38_c1_term_kept",
     ),
     Erratum(
         id="eq40-zero-dynamics",
         where="Eq. (40), the zero dynamics (and eq. 42, 43 built on it)",
-        paper="gamma_ddot = (Lambda_gamma - X_gamma Lambda_u/X_u) thetadot^2 - (C_u/A_gamma) g + (X_gamma/X_u) udot_d",
-        derived="Eliminating tau_v between (30a) and (30b) also leaves (Psi_gamma - X_gamma Psi_u/X_u) gammadot^2 "
+        paper="gamma_ddot = (Lambda_gamma - X_gamma Lambda_u/X_u) thetadot^2 - (C_u/A_gamma) g + "
+            "(X_gamma/X_u) udot_d",
+        derived="Eliminating tau_v between (30a) and (30b) also leaves (Psi_gamma - X_gamma Psi_u/X_u) "
+            "gammadot^2 "
         "= r_w m_ch h sin(gamma) gammadot^2 / (A_gamma + r_w m_ch h cos(gamma)), and the gravity term is "
         "m_ch h sin(gamma) g / (A_gamma + r_w m_ch h cos(gamma)), not / A_gamma. The thetadot^2 and udot_d "
         "terms agree (given the derived Lambda_u).",
         consequence="The printed zero dynamics drops a gammadot^2 term and has the wrong denominator; twbr "
         "zero-dynamics controller uses the eliminated form from its own model. The elimination is singular "
         "where X_u = 0, cos(gamma) = -A_gamma/(r_w m_ch h) (|gamma| = 2.58 rad for Table 5).",
-        test="tests/test_derive.py::test_zero_dynamics; tests/test_control.py::test_zero_dynamics_is_exact_elimination",
+        test="tests/test_derive.py::test_zero_dynamics; "
+            "tests/test_control.py::test_zero_dynamics_is_exact_elimination",
     ),
     Erratum(
         id="eq46-sgn-s2",
         where="Sect. 3.3, the reaching law above eq. (46)",
         paper="s3dot = -k5 sgn(s2) - k6 s2",
-        derived="The rotational surface is s3: eq. (46) solves s3dot = -k5 sgn(s3) - k6 s3 (and not the printed "
-        "law in s2).",
+        derived="The rotational surface is s3: eq. (46) solves s3dot = -k5 sgn(s3) - k6 s3 (and not the "
+        "printed law in s2).",
         consequence="A typo; twbr uses s3 (as eq. 46 does).",
-        test="tests/test_derive.py::test_eq46_reaching_law_algebra; tests/test_control.py::test_eq46_uses_s3_not_s2",
+        test="tests/test_derive.py::test_eq46_reaching_law_algebra; "
+            "tests/test_control.py::test_eq46_uses_s3_not_s2",
     ),
     Erratum(
         id="initial-potential-energy",
@@ -128,7 +136,8 @@ ERRATA: tuple[Erratum, ...] = (
         derived="Eq. (12), which the derived potential energy equals up to a constant, with Table 5 and "
         "gamma0 = pi/2 gives m_ch g h (1 + cos gamma0) = 7.83 J. The kinetic energy is 57.55 J with "
         "eq. (14) convention (50.63 J with Table 5 I_1w).",
-        consequence="Not reproduced, cause not confirmed. h = 0.25 m instead of Table 5 value 0.2 m would give "
+        consequence="Not reproduced, cause not confirmed. h = 0.25 m instead of Table 5 value 0.2 m "
+            "would give "
         "9.785 J and a kinetic energy of 57.575 J, both the paper numbers if truncated to two decimals; "
         "this is a hypothesis the paper gives no way to confirm.",
         test="tests/test_derive.py::test_initial_energies; tests/test_runner.py::test_paper_regression",
@@ -159,7 +168,8 @@ def render_markdown(errata: tuple[Erratum, ...] = ERRATA) -> str:
         "",
         "Each entry is a place where Ghaffari, Shariati & Shamekhi's printed equations, appendix formulas or",
         "reported numbers disagree with twbr's own derivation (`twbr_cli/derive.py`: Kane's and Lagrange's",
-        "methods in sympy.physics.mechanics, shown identical) or with a run, and names the test that shows it.",
+        "methods in sympy.physics.mechanics, shown identical) or with a run, and names the test that "
+        "shows it.",
         "Only what the derivation or a run confirms is listed; *unexplained* marks a number twbr could not",
         "reproduce and whose cause it could not confirm. The paper was read in a Markdown transcription",
         "(`shared/paper/`), so a purely typographic slip may be the transcription's.",
