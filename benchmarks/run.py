@@ -46,9 +46,14 @@ def starts(n: int) -> np.ndarray:
     return x0
 
 
+CPU: list[float] = []
+
+
 def timed(fn) -> float:
-    t = time.perf_counter()
+    """Wall time of ``fn()``; its CPU time (this process) goes to CPU (the machine is shared)."""
+    t, c = time.perf_counter(), time.process_time()
     fn()
+    CPU.append(time.process_time() - c)
     return time.perf_counter() - t
 
 
@@ -88,11 +93,15 @@ def main() -> None:
     rows.append(("open loop, per-case solve_ivp DOP853 1e-10", n, span, wall, n * span / wall))
 
     ref = rows[0][4]
-    print(f"{'path':46s} {'cases':>6s} {'span':>6s} {'wall s':>8s} {'case-s/s':>10s} {'M RK4/s':>8s} {'ratio':>8s}")
-    for name, n, span, wall, rate in rows:
+    ref_cpu = rows[0][1] * rows[0][2] / CPU[0]
+    print(f"{'path':46s} {'cases':>6s} {'span':>6s} {'wall s':>8s} {'cpu s':>7s} {'case-s/s':>10s} "
+          f"{'M RK4/s':>8s} {'ratio':>8s} {'cpu ratio':>9s}")
+    for (name, n, span, wall, rate), cpu in zip(rows, CPU):
         steps = f"{rate * 1000 / 1e6:8.3g}" if "solve_ivp" not in name else f"{'-':>8s}"
-        print(f"{name:46s} {n:6d} {span:6.1f} {wall:8.2f} {rate:10.1f} {steps} {ref / rate:8.1f}x")
-    print("ratio: how many times faster the batch numba path is than that path (same machine, same run)")
+        print(f"{name:46s} {n:6d} {span:6.1f} {wall:8.2f} {cpu:7.2f} {rate:10.1f} {steps} {ref / rate:7.1f}x "
+              f"{ref_cpu / (n * span / cpu):8.1f}x")
+    print("ratio: how many times faster the batch numba path is than that path (same machine, same run);\n"
+          "cpu ratio: the same from this process's CPU time (less sensitive to other load)")
 
     roa = ROOT / "scenarios" / "sweep-roa.yaml"
     if not args.no_sweep and roa.exists():
