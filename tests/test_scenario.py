@@ -140,7 +140,7 @@ def line_of(text: str, needle: str) -> int:
         ("    expect: conserved", "    expect: constant", "expect: constant", "cases[0].expect: must be one of conserved, not-conserved"),
         ("    model: conventional", "    model: conventional\n    colour: red", "colour", "cases[1].colour: unknown key"),
         ("    model: conventional", "    model: conventional\n    tau: [1]", "tau: [1]", "cases[1].tau: must be a list [tau1, tau2]"),
-        ("    model: conventional", "    model: conventional\n    kind: closed_loop", "kind:", "cases[1].kind: must be one of open_loop"),
+        ("    model: conventional", "    model: conventional\n    kind: feedback", "kind:", "cases[1].kind: must be one of open_loop"),
         ("name: demo", "name: my demo", "name:", "name: must match"),
         ("name: demo", "name: demo\nextra: 1", "extra: 1", "extra: unknown key"),
     ],

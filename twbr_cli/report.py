@@ -220,7 +220,15 @@ def render_scenario(result: ScenarioResult, paper_rows: list[dict[str, Any]]) ->
 
 #: Report renderer for each case kind, ``render(result, paper_rows) -> html``; a scenario whose
 #: cases are of several kinds looks up ``"mixed"``. Unlisted kinds get the open-loop report.
-RENDERERS: dict[str, Callable[[ScenarioResult, list[dict[str, Any]]], str]] = {"open_loop": render_open_loop}
+def render_closed_loop(result: ScenarioResult, paper_rows: list[dict[str, Any]]) -> str:
+    """The closed-loop report (:mod:`twbr_cli.report_closed_loop`, imported when needed)."""
+    from .report_closed_loop import render_closed_loop as render
+
+    return render(result, paper_rows)
+
+
+RENDERERS: dict[str, Callable[[ScenarioResult, list[dict[str, Any]]], str]] = {
+    "open_loop": render_open_loop, "closed_loop": render_closed_loop}
 
 
 def render_index(entries: list[IndexEntry]) -> str:

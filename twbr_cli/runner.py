@@ -32,6 +32,11 @@ from .state import STATE_LABELS
 #: Columns of ``trajectory-<case id>.csv``: time, the state, then energies (SI units).
 CSV_COLUMNS: tuple[str, ...] = ("t", *STATE_LABELS, "kinetic", "potential", "energy")
 
+#: Columns of a closed-loop case's CSV: the open-loop ones, then the held torques [N m], the
+#: sliding variables (s1 [m/s], s2, s3 [rad/s]), the motor work W and E - E0 - W [J].
+CLOSED_LOOP_CSV_COLUMNS: tuple[str, ...] = (
+    *CSV_COLUMNS, "tau1", "tau2", "s1", "s2", "s3", "work", "work_energy_residual")
+
 SUMMARY_SCHEMA_VERSION = 1
 
 
@@ -91,8 +96,24 @@ class CaseResult:
             "samples": int(self.t.size),
             "nfev": self.trajectory.nfev,
             "seconds": round(self.seconds, 3),
-            **({"metrics": self.metrics} if self.metrics else {}),
+            **({"metrics": _json_safe(self.metrics)} if self.metrics else {}),
+            **self._controller_summary(),
         }
+
+    def _controller_summary(self) -> dict[str, Any]:
+        if self.case.controller is None:
+            return {}
+        from .report_closed_loop import controller_rows
+
+        options = self.case.closed_loop
+        return {"controller_model": self.case.controller.model.value,
+                "controller": controller_rows(self.case.controller),
+                "plant_integrator": {"method": options.plant_integrator, "substeps": options.substeps}}
+
+
+def _json_safe(values: dict[str, Any]) -> dict[str, Any]:
+    """Metrics for JSON: NaN and infinities (e.g. a tilt that never settles) become null."""
+    return {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in values.items()}
 
 
 def energy_summary(kinetic: np.ndarray, potential: np.ndarray) -> dict[str, float]:
@@ -122,8 +143,26 @@ def run_open_loop_case(case: Case) -> CaseResult:
     return result
 
 
+def run_closed_loop_case(case: Case) -> CaseResult:
+    """The digital sliding-mode closed loop of one case, its metrics and declared checks."""
+    from . import control
+
+    options = case.closed_loop
+    start = time.perf_counter()
+    traj = control.simulate_closed_loop(case.model, case.params, case.x0, case.controller, case.settings,
+                                        label=case.id, integrator=options.plant_integrator,
+                                        substeps=options.substeps)
+    seconds = time.perf_counter() - start
+    result = CaseResult(case=case, trajectory=traj, energy={}, seconds=seconds)
+    result.energy = energy_summary(result.kinetic, result.potential)
+    result.metrics = control.closed_loop_metrics(traj, case.controller)
+    result.checks.extend(options.checks.check(result.metrics))
+    return result
+
+
 #: How each case kind is run: ``{kind: runner(case) -> CaseResult}``.
-CASE_RUNNERS: dict[str, Callable[[Case], CaseResult]] = {"open_loop": run_open_loop_case}
+CASE_RUNNERS: dict[str, Callable[[Case], CaseResult]] = {
+    "open_loop": run_open_loop_case, "closed_loop": run_closed_loop_case}
 
 
 @dataclass
@@ -145,8 +184,15 @@ class ScenarioResult:
         for c in self.cases:
             e = c.energy
             state = "PASS" if c.passed else "FAIL"
-            lines.append(f"{state}  {c.case_id:<12} {c.model.short}  E0 = {e['initial_total']:.4f} J, "
-                         f"max |E - E0| / E0 = {e['max_rel_drift']:.3e}")
+            if c.case.controller is not None:
+                m = c.metrics
+                lines.append(f"{state}  {c.case_id:<12} plant {c.model.short}, controller "
+                             f"{c.case.controller.model.short}  final |gamma| = {m['final_abs_gamma']:.2e} rad, "
+                             f"max |thetadot - thetadot_d| after 5 s = {m['max_abs_theta_dot_error']:.3g} rad/s, "
+                             f"work-energy residual = {m['work_energy_residual']:.2e} J")
+            else:
+                lines.append(f"{state}  {c.case_id:<12} {c.model.short}  E0 = {e['initial_total']:.4f} J, "
+                             f"max |E - E0| / E0 = {e['max_rel_drift']:.3e}")
             for ok, msg in c.checks:
                 if not ok:
                     lines.append(f"      failed: {msg}")
@@ -168,10 +214,15 @@ def run_scenario(scenario: Scenario) -> ScenarioResult:
 
 
 def write_csv(path: Path, result: CaseResult) -> None:
-    """``trajectory-<id>.csv``: one row per output sample, header :data:`CSV_COLUMNS`."""
+    """``trajectory-<id>.csv``: one row per output sample, header :data:`CSV_COLUMNS`
+    (closed loop: :data:`CLOSED_LOOP_CSV_COLUMNS`)."""
     columns = [result.t, result.states.T, result.kinetic, result.potential, result.energy_series]
+    header = CSV_COLUMNS
+    if result.case.controller is not None:
+        header = CLOSED_LOOP_CSV_COLUMNS
+        columns += [result.trajectory.extra[k] for k in CLOSED_LOOP_CSV_COLUMNS[len(CSV_COLUMNS):]]
     table = np.column_stack(columns)
-    np.savetxt(path, table, delimiter=",", header=",".join(CSV_COLUMNS), comments="", fmt="%.17g")
+    np.savetxt(path, table, delimiter=",", header=",".join(header), comments="", fmt="%.17g")
 
 
 def summary_dict(result: ScenarioResult, paper_rows: list[dict[str, Any]]) -> dict[str, Any]:

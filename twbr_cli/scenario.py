@@ -16,13 +16,42 @@ Format (every key is checked; unknown keys, wrong types and missing fields are e
       {initial_kinetic: 57.57, initial_potential: 9.78, initial_total: 67.35}
     cases:
       - id: MM                       # [A-Za-z0-9_.-]+, unique; names trajectory-<id>.csv
-        kind: open_loop              # optional, the only kind so far (closed loop comes later)
+        kind: open_loop              # optional: open_loop (default) | closed_loop (below)
         model: modified              # modified | conventional (MM | CM)
         params: {h: 0.25}            # optional per-case overrides
         initial_state: {u: 2}        # optional per-case overrides
         tau: [0, 0]                  # optional constant torques (tau1, tau2) [N m]
         expect: conserved            # optional: conserved | not-conserved
         tolerance: 1.0e-8            # with expect: bound on max |E - E0| / |E0| (relative)
+
+A closed-loop case (the sliding-mode controller of :mod:`twbr_cli.control` on the plant
+``model``) takes ``controller`` and ``checks`` instead of ``tau`` / ``expect``; an optional
+top-level ``controller:`` section holds defaults that each case's ``controller:`` overrides
+key by key (``gains`` merge gain by gain)::
+
+    controller:                      # optional defaults (Sect. 3.4 values shown)
+      model: modified                # the controller's own model: modified | conventional
+      params: {h: 0.22}              # the controller's parameters: overrides of the plant's
+      gains: {k1: 2, k2: 4, k3: 0.4, k4: 0.2, k5: 0.4, k6: 0.2, c1: 0.4, c2: 0.4, c3: 0.4}
+      rate_hz: 1000                  # control rate, zero-order hold
+      boundary_layer: null           # null: sgn as printed; phi > 0: sat(s/phi)
+      torque_limit: null             # per-wheel |tau_i| bound [N m]; null: none
+      theta_dot_d: 1                 # reference yaw rate [rad/s]
+      gamma_d: 0                     # reference tilt [rad]
+      plant_integrator: rk4          # plant between samples: rk4 | solve_ivp (integration.*)
+      substeps: 1                    # RK4 steps per control period
+    cases:
+      - id: MM-controller
+        kind: closed_loop
+        model: modified              # the plant
+        controller: {model: modified}
+        checks:                      # optional; each one declared is checked (exit 1 if not)
+          balanced: true             # |gamma(t_end)| < 0.01 rad expected (or false)
+          tracks: true               # max |thetadot - thetadot_d| after 5 s < tracking_tolerance
+          tracking_tolerance: 0.1    # [rad/s]
+          work_energy_tolerance: 1.0e-6   # bound on max |E - E0 - W| [J]
+
+``integration.t_end`` and ``sample_dt`` must be whole numbers of control periods.
 
 Numbers may be written as YAML numbers or as short arithmetic strings over ``pi``
 (``"pi/2"``, ``"-pi/10"``, ``"3*pi/4"``, ``"1e-8"``), evaluated by a tiny AST walker
@@ -321,6 +350,7 @@ class Case:
     tau: tuple[float, float] = (0.0, 0.0)
     expect: Expectation | None = None
     controller: Any = None
+    closed_loop: Any = None  # ClosedLoopOptions of a closed_loop case
     line: int = 0
 
 
@@ -510,6 +540,181 @@ def _parse_open_loop(
     return Case(kind="open_loop", settings=ctx.settings, tau=tau, line=node.line, **common)
 
 
+# --------------------------------------------------------------------------- closed loop
+
+#: Keys of a ``controller:`` mapping (top-level defaults and per-case overrides).
+CONTROLLER_KEYS: tuple[str, ...] = (
+    "model", "params", "gains", "rate_hz", "boundary_layer", "torque_limit", "theta_dot_d", "gamma_d",
+    "plant_integrator", "substeps",
+)
+PLANT_INTEGRATORS: tuple[str, ...] = ("rk4", "solve_ivp")
+CLOSED_LOOP_CHECK_KEYS: tuple[str, ...] = ("balanced", "tracks", "tracking_tolerance", "work_energy_tolerance")
+
+
+@dataclass(frozen=True)
+class ClosedLoopChecks:
+    """Declared checks of a closed-loop case (``None``: not checked).
+
+    ``balanced``: whether ``|gamma(t_end)| < 0.01 rad`` is expected; ``tracks``: whether
+    ``max |thetadot - thetadot_d|`` after 5 s is expected below ``tracking_tolerance`` [rad/s];
+    ``work_energy_tolerance``: bound on ``max |E - E0 - W|`` [J].
+    """
+
+    balanced: bool | None = None
+    tracks: bool | None = None
+    tracking_tolerance: float = 0.1
+    work_energy_tolerance: float | None = None
+
+    def check(self, metrics: dict[str, Any]) -> list[tuple[bool, str]]:
+        """``[(passed, one-line explanation)]`` for each declared check."""
+        out: list[tuple[bool, str]] = []
+        if self.balanced is not None:
+            ok = bool(metrics["balanced"]) == self.balanced
+            out.append((ok, f"balanced expected {self.balanced}: final |gamma| = {metrics['final_abs_gamma']:.2e} rad"))
+        if self.tracks is not None:
+            err = metrics["max_abs_theta_dot_error"]
+            tracked = bool(err < self.tracking_tolerance)
+            rel = "<" if tracked else ">="
+            out.append((tracked == self.tracks, f"tracks expected {self.tracks}: max |thetadot - thetadot_d| after 5 s "
+                        f"= {err:.3g} rad/s {rel} {self.tracking_tolerance:g}"))
+        if self.work_energy_tolerance is not None:
+            res = metrics["work_energy_residual"]
+            ok = bool(res <= self.work_energy_tolerance)
+            out.append((ok, f"work-energy residual {res:.2e} J {'<=' if ok else '>'} {self.work_energy_tolerance:.1e} J"))
+        return out
+
+
+@dataclass(frozen=True)
+class ClosedLoopOptions:
+    """What a closed-loop case carries beyond its controller (:attr:`Case.closed_loop`)."""
+
+    checks: ClosedLoopChecks = field(default_factory=ClosedLoopChecks)
+    plant_integrator: str = "rk4"  # the plant between samples: rk4 | solve_ivp
+    substeps: int = 1              # RK4 steps per control period
+
+
+def _bool(node: _Node, problems: _Problems) -> bool | None:
+    if not isinstance(node.value, bool):
+        problems.add(node, node.path, f"must be true or false, got {_kind(node.value)}")
+        return None
+    return node.value
+
+
+def _parse_controller_mapping(node: _Node, problems: _Problems) -> dict[str, Any] | None:
+    """A ``controller:`` mapping as raw validated values (merged later: case over top level)."""
+    from .control import GAIN_KEYS
+
+    mapping = _mapping(node, problems, CONTROLLER_KEYS)
+    if mapping is None:
+        return None
+    out: dict[str, Any] = {}
+    ok = True
+    for key, child in mapping.items():
+        if key == "model":
+            name = _string(child, problems)
+            model = MODEL_NAMES.get(name.lower()) if name is not None else None
+            if name is not None and model is None:
+                problems.add(child, child.path, f"must be modified or conventional (MM, CM), got {name!r}")
+            ok &= model is not None
+            out[key] = model
+        elif key == "params":
+            out[key] = child  # parsed against the case's plant parameters
+        elif key == "gains":
+            gains = _mapping(child, problems, GAIN_KEYS)
+            if gains is None:
+                ok = False
+                continue
+            values = {k: _number(v, problems) for k, v in gains.items() if k in GAIN_KEYS}
+            for k, v in values.items():
+                if v is not None and v < 0:
+                    problems.add(gains[k], gains[k].path, f"must be non-negative, got {v:g}")
+                    values[k] = None
+            ok &= all(v is not None for v in values.values())
+            out[key] = values
+        elif key in ("boundary_layer", "torque_limit"):
+            out[key] = None if child.value is None else _number(child, problems, positive=True)
+            ok &= child.value is None or out[key] is not None
+        elif key == "rate_hz":
+            out[key] = _number(child, problems, positive=True)
+            ok &= out[key] is not None
+        elif key in ("theta_dot_d", "gamma_d"):
+            out[key] = _number(child, problems)
+            ok &= out[key] is not None
+        elif key == "plant_integrator":
+            out[key] = _string(child, problems, choices=PLANT_INTEGRATORS)
+            ok &= out[key] is not None
+        elif key == "substeps":
+            value = child.value
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                problems.add(child, child.path, f"must be a positive whole number, got {_kind(value)}")
+                ok = False
+            out[key] = value
+    return out if ok else None
+
+
+def _parse_controller_section(node: _Node, problems: _Problems) -> dict[str, Any] | None:
+    return _parse_controller_mapping(node, problems)
+
+
+def _parse_closed_loop_checks(node: _Node, problems: _Problems) -> ClosedLoopChecks | None:
+    mapping = _mapping(node, problems, CLOSED_LOOP_CHECK_KEYS)
+    if mapping is None:
+        return None
+    kwargs: dict[str, Any] = {}
+    ok = True
+    for key, child in mapping.items():
+        if key in ("balanced", "tracks"):
+            kwargs[key] = _bool(child, problems)
+        elif key in ("tracking_tolerance", "work_energy_tolerance"):
+            kwargs[key] = _number(child, problems, positive=True)
+        else:
+            continue
+        ok &= kwargs[key] is not None
+    return ClosedLoopChecks(**kwargs) if ok else None
+
+
+def _parse_closed_loop(mapping: dict[str, _Node], node: _Node, problems: _Problems, ctx: CaseContext) -> Case | None:
+    """A ``kind: closed_loop`` case: ``model`` is the plant's; ``controller`` merges over the
+    top-level ``controller:`` section; ``checks`` declares what the run must show."""
+    from .control import ControllerConfig, Gains, control_grid
+
+    for key in ("expect", "tolerance"):
+        if key in mapping:
+            problems.add(mapping[key], mapping[key].path,
+                         "open-loop energy check; a closed-loop case declares checks: {balanced, tracks, "
+                         "tracking_tolerance, work_energy_tolerance}")
+    common = _parse_common({k: v for k, v in mapping.items() if k not in ("expect", "tolerance")}, node, problems, ctx)
+    top = ctx.sections.get("controller", {})
+    case_ctl = _parse_controller_mapping(mapping["controller"], problems) if "controller" in mapping else {}
+    checks = _parse_closed_loop_checks(mapping["checks"], problems) if "checks" in mapping else ClosedLoopChecks()
+    if top is None or case_ctl is None or checks is None or common is None:
+        return None
+    merged = {**top, **case_ctl}
+    merged["gains"] = {**top.get("gains", {}), **case_ctl.get("gains", {})}
+    if merged.get("model") is None:
+        problems.add(node, _join(node.path, "controller.model"),
+                     "missing (the controller's model: modified or conventional; here or in the top-level controller:)")
+        return None
+    ctl_params = common["params"]
+    for source in (top, case_ctl):  # top-level controller params first, then the case's
+        if "params" in source:
+            ctl_params, _ = _parse_params(source["params"], problems, ctl_params, allow_base=False)
+            if ctl_params is None:
+                return None
+    kwargs = {k: merged[k] for k in ("rate_hz", "boundary_layer", "torque_limit", "theta_dot_d", "gamma_d")
+              if k in merged}
+    try:
+        config = ControllerConfig(model=merged["model"], params=ctl_params, gains=Gains(**merged["gains"]), **kwargs)
+        control_grid(ctx.settings, config)
+    except ValueError as err:
+        problems.add(node, node.path, str(err))
+        return None
+    options = ClosedLoopOptions(checks=checks, plant_integrator=merged.get("plant_integrator", "rk4"),
+                                substeps=int(merged.get("substeps", 1)))
+    return Case(kind="closed_loop", settings=ctx.settings, controller=config, closed_loop=options,
+                line=node.line, **common)
+
+
 @dataclass(frozen=True)
 class CaseKind:
     """A kind of case: the keys it adds to :data:`COMMON_CASE_KEYS` and its parser."""
@@ -521,11 +726,12 @@ class CaseKind:
 #: Case kinds by their ``kind:`` value; the first is the default.
 CASE_KINDS: dict[str, CaseKind] = {
     "open_loop": CaseKind(extra_keys=("tau",), parse=_parse_open_loop),
+    "closed_loop": CaseKind(extra_keys=("controller", "checks"), parse=_parse_closed_loop),
 }
 
 #: Optional top-level sections beyond the built-in ones: ``{key: parser(node, problems)}``;
 #: their parsed values reach every case parser in ``CaseContext.sections``.
-SECTIONS: dict[str, Callable[[_Node, _Problems], Any]] = {}
+SECTIONS: dict[str, Callable[[_Node, _Problems], Any]] = {"controller": _parse_controller_section}
 
 _TOP_KEYS = ("name", "title", "description", "params", "initial_state", "integration", "paper", "cases")
 _TOP_REQUIRED = ("name", "params", "initial_state", "cases")

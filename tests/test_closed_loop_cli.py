@@ -1,0 +1,182 @@
+"""The closed-loop study end to end: scenario loading (closed_loop cases, the controller
+section, line-numbered errors), ``twbr run`` (exit 0 / 1 / 2, CSV columns, summary.json,
+the report) and the shipped ``scenarios/paper-closed-loop.yaml``."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from twbr_cli import control
+from twbr_cli.cli import app
+from twbr_cli.errors import InputError
+from twbr_cli.models import Model
+from twbr_cli.runner import CLOSED_LOOP_CSV_COLUMNS, CSV_COLUMNS
+from twbr_cli.scenario import load_scenario, parse_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+
+SCENARIO = """\
+name: cl-demo
+params: {base: eq14}
+initial_state: {x: 0, y: 0, theta: 0, gamma: pi/4, u: 0, theta_dot: 0, gamma_dot: 0}
+integration: {t_end: 2, sample_dt: 0.01}
+controller:
+  rate_hz: 1000
+  gains: {k1: 2, k2: 4, k3: 0.4, k4: 0.2, k5: 0.4, k6: 0.2, c1: 0.4, c2: 0.4, c3: 0.4}
+  theta_dot_d: 1
+cases:
+  - id: MM-controller
+    kind: closed_loop
+    model: modified
+    controller: {model: modified}
+    checks: {work_energy_tolerance: 1.0e-6, balanced: {mm_balanced}}
+  - id: CM-controller
+    kind: closed_loop
+    model: modified
+    controller: {model: conventional, boundary_layer: 0.05, torque_limit: 2.5, params: {h: 0.22}}
+"""
+
+
+def write(folder: Path, text: str | None = None, mm_balanced: str = "false") -> Path:
+    path = folder / "cl.yaml"
+    path.write_text(text if text is not None else SCENARIO.replace("{mm_balanced}", mm_balanced))
+    return path
+
+
+def test_loader_builds_controller_configs(tmp_path: Path) -> None:
+    s = load_scenario(write(tmp_path))
+    mm, cm = s.cases
+    assert mm.kind == cm.kind == "closed_loop"
+    assert mm.model is cm.model is Model.MODIFIED  # the plant
+    assert isinstance(mm.controller, control.ControllerConfig)
+    assert mm.controller.model is Model.MODIFIED and cm.controller.model is Model.CONVENTIONAL
+    assert mm.controller.params == mm.params  # by default the controller knows the plant
+    assert cm.controller.params == cm.params.replace(h=0.22) and cm.params.h == 0.2
+    assert cm.controller.boundary_layer == 0.05 and cm.controller.torque_limit == 2.5
+    assert mm.controller.boundary_layer is None and mm.controller.gains == control.Gains()
+    assert mm.closed_loop.checks.work_energy_tolerance == 1e-6 and mm.closed_loop.checks.balanced is False
+    assert cm.closed_loop.checks.balanced is None
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "message"),
+    [
+        ("controller: {model: modified}", "controller: {model: modfied}",
+         "13: cases[0].controller.model: must be modified or conventional (MM, CM), got 'modfied'"),
+        ("k3: 0.4", "k3: -0.4", "7: controller.gains.k3: must be non-negative, got -0.4"),
+        ("k3: 0.4", "k9: 0.4", "7: controller.gains.k9: unknown key"),
+        ("rate_hz: 1000", "rate_hz: 0", "6: controller.rate_hz: must be positive, got 0"),
+        ("boundary_layer: 0.05", "boundary_layer: -1", "18: cases[1].controller.boundary_layer: must be positive"),
+        ("checks: {work_energy_tolerance: 1.0e-6,", "checks: {tolerance: 1.0e-6,",
+         "14: cases[0].checks.tolerance: unknown key"),
+        ("controller: {model: modified}", "controller: {}",
+         "10: cases[0].controller.model: missing"),
+        ("rate_hz: 1000", "rate_hz: 333", "whole multiples of the control period"),
+        ("    checks:", "    expect: conserved\n    tolerance: 1.0e-8\n    checks:",
+         "14: cases[0].expect: open-loop energy check"),
+    ],
+)
+def test_bad_closed_loop_input_names_key_and_line(tmp_path: Path, old: str, new: str, message: str) -> None:
+    text = SCENARIO.replace("{mm_balanced}", "false")
+    assert old in text
+    path = write(tmp_path, text.replace(old, new, 1))
+    with pytest.raises(InputError) as info:
+        load_scenario(path)
+    assert any(message in line for line in info.value.problems), info.value.problems
+
+
+def test_run_writes_closed_loop_report(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    res = CliRunner().invoke(app, ["run", str(write(tmp_path)), "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    folder = out / "cl-demo"
+    assert sorted(p.name for p in folder.iterdir()) == [
+        "index.html", "summary.json", "trajectory-CM-controller.csv", "trajectory-MM-controller.csv"]
+    header = (folder / "trajectory-MM-controller.csv").read_text().splitlines()[0].split(",")
+    assert header == list(CLOSED_LOOP_CSV_COLUMNS)
+    assert header[: len(CSV_COLUMNS)] == list(CSV_COLUMNS)
+    assert header[len(CSV_COLUMNS): len(CSV_COLUMNS) + 5] == ["tau1", "tau2", "s1", "s2", "s3"]
+    table = np.loadtxt(folder / "trajectory-CM-controller.csv", delimiter=",", skiprows=1)
+    assert table.shape == (201, len(header))
+    assert np.max(np.abs(table[:, header.index("tau1")])) <= 2.5  # the torque limit
+
+    summary = json.loads((folder / "summary.json").read_text())
+    mm = summary["cases"]["MM-controller"]
+    cm = summary["cases"]["CM-controller"]
+    assert mm["model"] == cm["model"] == "modified"
+    assert mm["controller_model"] == "modified" and cm["controller_model"] == "conventional"
+    assert cm["controller"]["params"]["h"] == 0.22 and cm["controller"]["boundary_layer"] == 0.05
+    for key in control.METRIC_KEYS:
+        assert key in mm["metrics"]
+    assert mm["metrics"]["work_energy_residual"] < 1e-6
+    assert mm["metrics"]["settle_time_gamma"] is None  # 2 s is too short to settle: null, not NaN
+    assert mm["passed"] is True
+
+    html = (folder / "index.html").read_text()
+    for anchor in ("fig7", "fig8", "fig9", "fig10", "torques", "sliding", "work", "choices"):
+        assert f'id="{anchor}"' in html
+    assert "Torque split" in html and "τ1 = (τ_v + τ_w)/2" in html
+    assert html.count("data:image/png;base64,") == 7
+
+
+def test_failed_closed_loop_check_exit_1(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    res = CliRunner().invoke(app, ["run", str(write(tmp_path, mm_balanced="true")), "--out", str(out)])
+    assert res.exit_code == 1, res.output
+    assert "FAIL  MM-controller" in res.output and "balanced expected True" in res.output
+    assert "FAILED: MM-controller" in (out / "cl-demo" / "index.html").read_text()
+
+
+def test_bad_closed_loop_input_exit_2_nothing_written(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    path = write(tmp_path, SCENARIO.replace("{mm_balanced}", "false").replace("k1: 2", "k1: two"))
+    res = CliRunner().invoke(app, ["run", str(path), "--out", str(out)])
+    assert res.exit_code == 2
+    assert res.stderr.splitlines() == [f"error: {path}:7: controller.gains.k1: must be a number or an "
+                                       f"expression like pi/2: only numbers, pi, + - * / and parentheses "
+                                       f"are allowed, got 'two'"]
+    assert not out.exists()
+
+
+def test_shipped_paper_closed_loop_scenario() -> None:
+    s = load_scenario(ROOT / "scenarios/paper-closed-loop.yaml")
+    assert s.settings.t_end >= 30
+    assert s.x0[3] == pytest.approx(math.pi / 4) and not np.any(np.delete(s.x0, 3))
+    models = {c.controller.model for c in s.cases}
+    assert models == {Model.MODIFIED, Model.CONVENTIONAL}
+    for c in s.cases:
+        assert c.model is Model.MODIFIED and c.controller.gains == control.Gains()
+        assert c.controller.theta_dot_d == 1.0 and c.controller.params == c.params
+    assert [c.controller.boundary_layer for c in s.cases[:2]] == [None, None]  # sgn as printed
+
+
+@pytest.mark.slow
+def test_paper_closed_loop_end_to_end(tmp_path: Path) -> None:
+    """The shipped study: both controllers balance, only the MM-based one tracks."""
+    res = CliRunner().invoke(app, ["run", str(ROOT / "scenarios/paper-closed-loop.yaml"), "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    summary = json.loads((tmp_path / "paper-closed-loop" / "summary.json").read_text())
+    mm, cm = summary["cases"]["MM-controller"]["metrics"], summary["cases"]["CM-controller"]["metrics"]
+    assert mm["balanced"] and cm["balanced"]
+    assert mm["max_abs_theta_dot_error"] < 0.1 < 0.5 < cm["max_abs_theta_dot_error"]
+    html = (tmp_path / "paper-closed-loop" / "index.html").read_text()
+    assert "Balance: reproduced" in html and "Path: reproduced" in html
+
+
+def test_parse_scenario_keeps_open_loop_working() -> None:
+    text = """\
+name: ol
+params: {base: table5}
+initial_state: {x: 0, y: 0, theta: 0, gamma: 0.1, u: 0, theta_dot: 0, gamma_dot: 0}
+integration: {t_end: 1, sample_dt: 0.1}
+cases:
+  - {id: MM, model: modified}
+"""
+    s = parse_scenario(text)
+    assert s.cases[0].kind == "open_loop" and s.cases[0].controller is None
