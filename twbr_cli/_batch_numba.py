@@ -204,7 +204,8 @@ def _control(th, g, u, thd, gd, xi, xi_d, u_d, th_d, cst, c, grav, G, k, thd_ref
     a_th = L_g - b * L_u
     a_gd = P_g - b * P_u
     a_g = F_g - b * F_u
-    k1, k2, k3, k4, k5, k6, c1, c2, c3 = G[0, k], G[1, k], G[2, k], G[3, k], G[4, k], G[5, k], G[6, k], G[7, k], G[8, k]
+    k1, k2, k3, k4, k5, k6 = G[0, k], G[1, k], G[2, k], G[3, k], G[4, k], G[5, k]
+    c1, c2, c3 = G[6, k], G[7, k], G[8, k]
     e1 = th - th_d
     e2 = thd - thd_ref
     e3 = xi - xi_d
@@ -214,8 +215,10 @@ def _control(th, g, u, thd, gd, xi, xi_d, u_d, th_d, cst, c, grav, G, k, thd_ref
     s1 = e4 + c1 * e3
     s2 = e6 + c2 * e5
     s3 = e2 + c3 * e1
-    udot_d = (-a_th * thd**2 - a_gd * gd**2 - a_g * grav + 0.0 - c2 * e6 - k3 * _switch(s2, phi) - k4 * s2) / b
-    tau_v = (-L_u * thd**2 - P_u * gd**2 - F_u * grav + udot_d - c1 * e4 - k1 * _switch(s1, phi) - k2 * s1) / X_u
+    udot_d = (-a_th * thd**2 - a_gd * gd**2 - a_g * grav + 0.0 - c2 * e6
+              - k3 * _switch(s2, phi) - k4 * s2) / b
+    tau_v = (-L_u * thd**2 - P_u * gd**2 - F_u * grav + udot_d - c1 * e4
+             - k1 * _switch(s1, phi) - k2 * s1) / X_u
     tau_w = (-L_t * thd * u - P_t * gd * thd + 0.0 - c3 * e2 - k5 * _switch(s3, phi) - k6 * s3) / X_t
     tau1 = 0.5 * (tau_v + tau_w)
     tau2 = 0.5 * (tau_v - tau_w)
@@ -278,8 +281,10 @@ def closed_loop(X0, P, C, Pc, Cc, G, thd_ref, g_ref, phi, limit, dts, t_end, sub
         ok = True
         for j in range(n + 1):
             t = j * dt
-            tau1, tau2, udot_d, s1, s2, s3 = _control(th, g, u, thd, gd, xi, xi_d, u_d, th_d, cstc, Cc[k], grav,
-                                                      G, k, thd_ref[k], g_ref[k], phi[k], limit[k])
+            tau1, tau2, udot_d, s1, s2, s3 = _control(
+                th, g, u, thd, gd, xi, xi_d, u_d, th_d, cstc, Cc[k], grav, G, k, thd_ref[k], g_ref[k],
+                phi[k], limit[k],
+            )
             if j < n:
                 peak1 = max(peak1, abs(tau1))
                 peak2 = max(peak2, abs(tau2))

@@ -251,17 +251,20 @@ def simulate_open_loop_batch(
         "energy_max_abs_drift": drift,
         "energy_max_rel_drift": drift / np.abs(e0),
     }
-    return BatchResult(final, metrics, float(t_end), float(dt), 1, backend, np.all(np.isfinite(final), axis=0))
+    finite = np.all(np.isfinite(final), axis=0)
+    return BatchResult(final, metrics, float(t_end), float(dt), 1, backend, finite)
 
 
-def rhs_batch(state: np.ndarray, params: RobotParams, tau1: Any, tau2: Any, model: Model | str | Any) -> np.ndarray:
+def rhs_batch(
+    state: np.ndarray, params: RobotParams, tau1: Any, tau2: Any, model: Model | str | Any
+) -> np.ndarray:
     """The compiled right-hand side over a batch, ``(7, N)``: for testing against :func:`models.rhs`."""
     state = _batch_states(state)
     N = state.shape[1]
     k = _kernels()
     return k["deriv"](
         np.ascontiguousarray(state), pack_params(params, N), _coupling_array(model, N),
-        np.broadcast_to(np.asarray(tau1, float), (N,)).copy(), np.broadcast_to(np.asarray(tau2, float), (N,)).copy(),
+        _per_case(tau1, N, 0.0), _per_case(tau2, N, 0.0),
     )
 
 
@@ -287,9 +290,9 @@ def control_batch(x: np.ndarray, z: np.ndarray, config: Any) -> np.ndarray:
     k = _kernels()
     return k["control"](
         np.ascontiguousarray(x), np.ascontiguousarray(np.asarray(z, float)), pack_params(config.params, N),
-        _coupling_array(config.model, N), _gains_array(config.gains, N), _per_case(config.theta_dot_d, N, 0.0),
-        _per_case(config.gamma_d, N, 0.0), _per_case(config.boundary_layer, N, 0.0),
-        _per_case(config.torque_limit, N, math.inf),
+        _coupling_array(config.model, N), _gains_array(config.gains, N),
+        _per_case(config.theta_dot_d, N, 0.0), _per_case(config.gamma_d, N, 0.0),
+        _per_case(config.boundary_layer, N, 0.0), _per_case(config.torque_limit, N, math.inf),
     )
 
 
@@ -341,13 +344,15 @@ def simulate_closed_loop_batch(
         k = _kernels()
         final, M = k["closed_loop"](
             np.ascontiguousarray(x0), pack_params(plant_params, N), c, pack_params(config.params, N),
-            _coupling_array(config.model, N), _gains_array(config.gains, N), _per_case(config.theta_dot_d, N, 0.0),
-            _per_case(config.gamma_d, N, 0.0), _per_case(config.boundary_layer, N, 0.0),
-            _per_case(config.torque_limit, N, math.inf), np.full(N, dt), float(t_end), int(substeps),
+            _coupling_array(config.model, N), _gains_array(config.gains, N),
+            _per_case(config.theta_dot_d, N, 0.0), _per_case(config.gamma_d, N, 0.0),
+            _per_case(config.boundary_layer, N, 0.0), _per_case(config.torque_limit, N, math.inf),
+            np.full(N, dt), float(t_end), int(substeps),
             BALANCE_TOL, TRACK_FROM,
         )
     metrics = {name: M[i] for i, name in enumerate(CLOSED_LOOP_METRICS)}
-    return BatchResult(final, metrics, float(t_end), dt, int(substeps), backend, np.all(np.isfinite(final), axis=0))
+    finite = np.all(np.isfinite(final), axis=0)
+    return BatchResult(final, metrics, float(t_end), dt, int(substeps), backend, finite)
 
 
 def _closed_loop_numpy(c, plant_params, x0, config, dt, n, substeps):

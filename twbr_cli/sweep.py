@@ -8,7 +8,7 @@ Sweep file format (YAML; every key is checked, one line per problem with the fil
     base: paper-closed-loop.yaml         # a scenario file, relative to this file
     case: MM-controller                  # the id of one of its cases
     simulation:                          # optional
-      path: batch                        # batch (fixed-step RK4, twbr_cli.batch) | single (solve_ivp per case)
+      path: batch                        # batch (fixed-step RK4, twbr_cli.batch) | single (per case)
       t_end: 10                          # override the case's integration.t_end [s]
       dt: 0.001                          # open-loop batch RK4 step [s] (closed loop: the control period)
       substeps: 1                        # closed-loop batch: RK4 steps per control period
@@ -77,7 +77,9 @@ from .state import STATE_LABELS, Idx
 NAME_RE = re.compile(r"^[A-Za-z0-9_.-]+$")
 SETTING_KEYS = tuple(f.name for f in dataclasses.fields(IntegrationSettings))
 DISTRIBUTIONS = ("uniform", "normal", "loguniform")
-TOP_KEYS = ("name", "title", "description", "base", "case", "simulation", "grid", "random", "success", "report")
+TOP_KEYS = (
+    "name", "title", "description", "base", "case", "simulation", "grid", "random", "success", "report",
+)
 SIMULATION_KEYS = ("path", "t_end", "dt", "substeps", "backend", "chunk_size")
 PATHS = ("batch", "single")
 #: Keys a batch holds as one value (run_chunk splits a chunk into sub-batches by them).
@@ -163,7 +165,8 @@ def _mapping(value: Any, path: str, problems: _Problems, allowed: tuple[str, ...
     if allowed is not None:
         for k in value:
             if k not in allowed:
-                problems.add(f"{path}.{k}" if path else str(k), f"unknown key (allowed: {', '.join(allowed)})")
+                where = f"{path}.{k}" if path else str(k)
+                problems.add(where, f"unknown key (allowed: {', '.join(allowed)})")
     return value
 
 
@@ -229,11 +232,14 @@ def check_key(key: str, base: BaseCase) -> str | None:
         if sub == "params":
             return None if leaf in PARAM_KEYS else f"unknown parameter {leaf!r}"
         if sub == "gains":
-            return None if leaf in _gain_fields() else f"unknown gain {leaf!r} (one of {', '.join(_gain_fields())})"
+            if leaf in _gain_fields():
+                return None
+            return f"unknown gain {leaf!r} (one of {', '.join(_gain_fields())})"
         if rest in _controller_fields() and rest not in ("params", "gains"):
             return None
         return f"unknown controller field {rest!r}"
-    return "not a key a sweep can vary (model, params.*, initial_state.*, integration.*, tau1, tau2, controller.*)"
+    return ("not a key a sweep can vary "
+            "(model, params.*, initial_state.*, integration.*, tau1, tau2, controller.*)")
 
 
 def base_value(key: str, base: BaseCase) -> Any:
@@ -348,7 +354,8 @@ def _parse_values(key: str, spec: Any, path: str, problems: _Problems) -> list[A
     _mapping(m, path, problems, ("start", "stop", "num"))
     for k in ("start", "stop", "num"):
         if k not in m:
-            problems.add(f"{path}.{k}", "missing (a range needs start, stop, num; or a list; or log: [lo, hi], num)")
+            problems.add(f"{path}.{k}",
+                         "missing (a range needs start, stop, num; or a list; or log: [lo, hi], num)")
     if not all(k in m for k in ("start", "stop", "num")):
         return None
     a, b = _num(m["start"], f"{path}.start", problems), _num(m["stop"], f"{path}.stop", problems)
@@ -548,9 +555,11 @@ def parse_sweep(text: str, source: str, folder: Path) -> SweepSpec:
             for k in needs[section]:
                 if k not in e:
                     problems.add(f"{path}.{k}", "missing")
-            for k in ("x",) + (("y",) if section == "heatmaps" else ()) + (("group",) if "group" in e else ()):
+            axes = ("x",) + (("y",) if section == "heatmaps" else ()) + (("group",) if "group" in e else ())
+            for k in axes:
                 if k in e and columns and e[k] not in columns:
-                    problems.add(f"{path}.{k}", f"{e[k]!r} is not a varied column ({', '.join(sorted(columns))})")
+                    known = ", ".join(sorted(columns))
+                    problems.add(f"{path}.{k}", f"{e[k]!r} is not a varied column ({known})")
             if "bins" in e:
                 _int(e["bins"], f"{path}.bins", problems, minimum=1)
             report[section].append(dict(e))
@@ -632,8 +641,8 @@ def _apply(base: BaseCase, values: dict[str, Any]) -> BaseCase:
             changes["gains"] = dataclasses.replace(controller.gains, **cg)
         if changes:
             controller = dataclasses.replace(controller, **changes)
-    return BaseCase(base.kind, model, base.params.replace(**{k.partition(".")[2]: v for k, v in params.items()}),
-                    x0, settings, tau, controller)
+    plant = base.params.replace(**{k.partition(".")[2]: v for k, v in params.items()})
+    return BaseCase(base.kind, model, plant, x0, settings, tau, controller)
 
 
 def _batch_values(values: dict[str, np.ndarray]) -> dict[str, Any]:
@@ -663,7 +672,8 @@ def _closed_loop_metrics_single(case: BaseCase, t_end: float, label: str) -> dic
     from . import control
 
     settings = dataclasses.replace(case.settings, t_end=t_end)
-    traj = control.simulate_closed_loop(case.model, case.params, case.x0, case.controller, settings, label=label)
+    traj = control.simulate_closed_loop(case.model, case.params, case.x0, case.controller, settings,
+                                        label=label)
     out = {k: float(v) for k, v in control.closed_loop_metrics(traj, case.controller).items()}
     out.update({f"final_{s}": float(traj.final_state[i]) for i, s in enumerate(STATE_LABELS)})
     return out
@@ -706,7 +716,8 @@ def run_chunk(chunk: Chunk) -> dict[str, np.ndarray]:
     case = _apply(base, _batch_values(chunk.values))
     x0 = case.x0 if case.x0.ndim == 2 else np.repeat(case.x0[:, None], n, axis=1)
     if base.kind == "open_loop":
-        res = batch.simulate_open_loop_batch(case.model, case.params, x0, t_end, sim.dt, case.tau, sim.backend)
+        res = batch.simulate_open_loop_batch(case.model, case.params, x0, t_end, sim.dt, case.tau,
+                                             sim.backend)
     else:
         res = batch.simulate_closed_loop_batch(case.model, case.params, x0, case.controller, t_end,
                                                sim.substeps, sim.backend)
@@ -833,7 +844,9 @@ class SweepResult:
     columns: list[str] = field(default_factory=list)
 
     def describe(self) -> str:
-        rate = f", {self.rk4_steps / self.seconds / 1e6:.1f} M RK4 steps/s" if self.rk4_steps and self.seconds else ""
+        rate = ""
+        if self.rk4_steps and self.seconds:
+            rate = f", {self.rk4_steps / self.seconds / 1e6:.1f} M RK4 steps/s"
         resumed = f" ({self.resumed_chunks} chunks resumed)" if self.resumed_chunks else ""
         failed = f", {self.n_failed} failed to integrate" if self.n_failed else ""
         return (f"{self.name}: {self.n_samples} samples, {self.n_passed} passed{failed}; "

@@ -85,7 +85,9 @@ def heatmap(table: dict[str, np.ndarray], x: str, y: str, value: str, bins: int 
     return fig
 
 
-def success_curve(table: dict[str, np.ndarray], x: str, bins: int = 10) -> tuple[Figure, list[dict[str, Any]]]:
+def success_curve(
+    table: dict[str, np.ndarray], x: str, bins: int = 10
+) -> tuple[Figure, list[dict[str, Any]]]:
     """Success rate (fraction of ``passed``) against one varied quantity, per value or per bin."""
     passed = np.asarray(table["passed"], float)
     xv = table[x]
@@ -174,13 +176,15 @@ def render_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepRe
     for k in spec.samples:
         v = spec.samples[k]
         if _numeric(v):
-            inputs.append({"name": k, "desc": f"{np.min(v):.6g} .. {np.max(v):.6g} ({np.unique(v).size} values)"})
+            desc = f"{np.min(v):.6g} .. {np.max(v):.6g} ({np.unique(v).size} values)"
+            inputs.append({"name": k, "desc": desc})
         else:
             inputs.append({"name": k, "desc": ", ".join(sorted(set(v.tolist())))})
     template = _env.get_template("sweep.html")
     return template.render(
         spec=spec, result=result, figures=figures, criterion=criterion, stats=stats, inputs=inputs,
-        sweep_text=spec.text, version=__version__, rate=(result.n_passed / spec.n_samples if spec.n_samples else 0),
+        sweep_text=spec.text, version=__version__,
+        rate=(result.n_passed / spec.n_samples if spec.n_samples else 0),
         grid=" x ".join(str(s) for s in spec.grid_shape) if spec.grid_shape else None,
         html=html,
     )
