@@ -62,6 +62,24 @@ def test_contact_constraints_are_eq8_and_table1() -> None:
     assert _all_zero(A * derive.admissible_motions(robot))
 
 
+def test_eq6_eq7_constraints() -> None:
+    """Errata eq7-phi2-sign: the contact velocity of wheel 1 is eq. (6) (up to sign) and eq. (8);
+    eq. (7) as printed has +r_w phi2dot where the derivation and eq. (8) have -r_w phi2dot."""
+    robot = derive.build_robot()
+    x, y, th, ga, p1, p2 = robot.q
+    xd, yd, thd, _, p1d, p2d = robot.qd
+    l, r_w = S["l"], S["r_w"]
+    k1 = robot.k1.vel(robot.N).express(robot.F1).dot(robot.F1.x)
+    k2 = robot.k2.vel(robot.N).express(robot.F1).dot(robot.F1.x)
+    fwd = xd * sm.cos(th) + yd * sm.sin(th)
+    eq6 = -fwd + l * thd + r_w * p1d
+    eq7 = fwd + l * thd + r_w * p2d
+    eq8 = (fwd - l * thd - r_w * p1d, fwd + l * thd - r_w * p2d)
+    assert _zero(k1 + eq6) and _zero(k1 - eq8[0]) and _zero(k2 - eq8[1])
+    assert not _zero(k2 - eq7) and not _zero(k2 + eq7)
+    assert _zero(k2 - eq7 + 2 * r_w * p2d)  # only the sign of r_w phi2dot differs
+
+
 def test_wheel_kinematics_eq8_eq19() -> None:
     """Errata eq19-wheel-labels: with eq. (8), wheel 1 (at +l) moves at u - l thetadot; the paper's
     eq. (19) gives its 'first wheel' B_2 the velocity u + l thetadot (the second wheel's)."""
@@ -156,8 +174,10 @@ def test_derivation_matches_speed_derivatives_numerically() -> None:
 
 
 def test_check_models_passes_and_catches_a_missing_term(monkeypatch: pytest.MonkeyPatch) -> None:
-    worst = derive.check_models(samples=500, seed=1)
-    assert worst < derive.CHECK_TOLERANCE
+    residuals = derive.check_residuals(samples=500, seed=1)
+    assert set(residuals) == {"mass_matrix", "forcing", "speed_derivatives", "control_affine_terms", "energy"}
+    assert max(residuals.values()) < derive.CHECK_TOLERANCE
+    assert derive.check_models(samples=500, seed=1) == max(residuals.values())
     real = models.forcing
 
     def forcing_without_gyro(state, p, tau1=0.0, tau2=0.0, model=models.Model.MODIFIED):
@@ -167,6 +187,10 @@ def test_check_models_passes_and_catches_a_missing_term(monkeypatch: pytest.Monk
 
     monkeypatch.setattr(models, "forcing", forcing_without_gyro)
     assert derive.check_models(samples=200, seed=1) > 1e-3
+    monkeypatch.undo()
+    real_U = models.potential_energy
+    monkeypatch.setattr(models, "potential_energy", lambda state, p: real_U(state, p) * (1 + 1e-6))
+    assert derive.check_residuals(samples=50)["energy"] > 1e-7
 
 
 def test_eq14_is_disc_wheel_case() -> None:

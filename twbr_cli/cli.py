@@ -79,7 +79,7 @@ def reproduce_paper(
 def derive(
     fmt: Annotated[str, typer.Option("--format", help="text, markdown or latex.")] = "text",
     check: Annotated[bool, typer.Option("--check", help="Evaluate the derivation against twbr's models.")] = False,
-    samples: Annotated[int, typer.Option("--samples", min=1, help="--check: random states per model.")] = 2000,
+    samples: Annotated[int, typer.Option("--samples", min=1, help="--check: random states.")] = 2000,
     seed: Annotated[int, typer.Option("--seed", help="--check: seed of the random states.")] = 0,
     model: Annotated[str, typer.Option("--model", help="modified (MM) or conventional (CM).")] = "modified",
 ) -> None:
@@ -88,9 +88,12 @@ def derive(
 
     try:
         if check:
-            worst = _derive.check_models(samples=samples, seed=seed)
-            typer.echo(f"Kane and Lagrange vs twbr_cli.models (M, f, speed derivatives, eq. 30 coefficients), "
-                       f"MM and CM, {samples} random states, torques and parameter sets (seed {seed})")
+            residuals = _derive.check_residuals(samples=samples, seed=seed)
+            typer.echo(f"Kane and Lagrange vs twbr_cli.models, MM and CM, {samples} random states, "
+                       f"torques and parameter sets (seed {seed}):")
+            for name, value in residuals.items():
+                typer.echo(f"  {name}: {value:.3e}")
+            worst = max(residuals.values())
             typer.echo(f"largest relative residual: {worst:.3e}")
             if not worst < _derive.CHECK_TOLERANCE:
                 raise typer.Exit(1)

@@ -617,16 +617,22 @@ def energy_rate_identity(model: str = "modified") -> tuple[Any, Any]:
     is ``tau1 (phi1dot - gammadot) + tau2 (phi2dot - gammadot)`` with ``phi_i`` from eq. (8).
     """
     s = symbols()
+    u, thd, gd = _speeds_syms()
+    w1 = (u - s["l"] * thd) / s["r_w"]
+    w2 = (u + s["l"] * thd) / s["r_w"]
+    power = s["tau1"] * (w1 - gd) + s["tau2"] * (w2 - gd)
+    return sm.simplify(_energy_rate_expr(model)), power
+
+
+def _energy_rate_expr(model: str) -> Any:
+    """``dE/dt`` along the derived flow, unsimplified (see :func:`energy_rate_identity`)."""
+    s = symbols()
     M, f = equations(model)
     _, _, U = _derived_energy()
     u, thd, gd = _speeds_syms()
     ga = s["gamma"]
     vvec = sm.Matrix([u, thd, gd])
-    dE = (vvec.T * f)[0] + (vvec.T * M.diff(ga) * vvec)[0] * gd / 2 + sm.diff(U, ga) * gd
-    w1 = (u - s["l"] * thd) / s["r_w"]
-    w2 = (u + s["l"] * thd) / s["r_w"]
-    power = s["tau1"] * (w1 - gd) + s["tau2"] * (w2 - gd)
-    return sm.simplify(dE), power
+    return (vvec.T * f)[0] + (vvec.T * M.diff(ga) * vvec)[0] * gd / 2 + sm.diff(U, ga) * gd
 
 
 def _derived_energy() -> tuple[Any, Any, Any]:
@@ -771,25 +777,53 @@ def _random_cases(n: int, rng: np.random.Generator) -> tuple[np.ndarray, RobotPa
     return state, p, tau1, tau2
 
 
-def check_models(samples: int = 2000, seed: int = 0) -> float:
-    """Largest relative residual between the derivation and twbr's numerical models.
+def _terms_scale(expr: Any) -> Any:
+    """Sum of the absolute values of ``expr``'s terms: the scale of its rounding error."""
+    return sum(sm.Abs(t) for t in sm.Add.make_args(sm.expand(expr)))
 
-    At ``samples`` random states, torques and parameter sets, for MM and CM and for both
-    Kane's and Lagrange's equations, compares (each residual relative to the scale of the
-    quantity it measures):
 
-    - ``models.mass_matrix`` with the derived ``M`` (per row, relative to its largest entry);
-    - ``models.forcing`` with the derived ``f`` (relative to the sum of ``|terms|``);
-    - ``models.speed_derivatives``: the derived equations' residual
-      ``M vdot_model - f`` relative to ``sum_j |M_ij vdot_j| + sum |terms of f_i|``;
-    - ``models.control_affine_terms`` with :func:`appendix2_numeric`, per equation of (30):
-      ``|dcoef_k factor_k| / sum_j |coef_j factor_j|`` with the factors
-      ``(thetadot^2, gammadot^2, tau_v, g)`` or ``(thetadot u, gammadot thetadot, tau_w)``.
+@functools.lru_cache(maxsize=None)
+def _numeric_energy() -> dict[str, Callable[..., Any]]:
+    """Lambdified derived energies (and their scales), arguments ``_STATE_ARGS + PARAM_KEYS``.
+
+    ``U0`` is the derived potential energy minus its value hanging straight down
+    (``gamma = pi``), the zero of eq. (12); ``dE_c`` is ``dE/dt`` along the derived flow
+    with the factor ``c`` of the modified term.
+    """
+    s = symbols()
+    T, U, _ = _derived_energy()
+    U0 = U - U.subs(s["gamma"], sm.pi)
+    dE_mm = _energy_rate_expr("modified")
+    dE_cm = _energy_rate_expr("conventional")
+    dE_c = s["c"] * dE_mm + (1 - s["c"]) * dE_cm
+    names = _STATE_ARGS + PARAM_KEYS
+    exprs = {"T": T, "T_scale": _terms_scale(T), "U0": U0, "U0_scale": _terms_scale(U) + _terms_scale(U0),
+             "dE": dE_c, "dE_scale": s["c"] * _terms_scale(dE_mm) + (1 - s["c"]) * _terms_scale(dE_cm)}
+    return {k: _lambdify(v, names) for k, v in exprs.items()}
+
+
+def check_residuals(samples: int = 2000, seed: int = 0) -> dict[str, float]:
+    """Largest relative residual of each comparison between the derivation and twbr's models.
+
+    At ``samples`` random states, torques and parameter sets (Table 5 with every field scaled
+    by a factor in 0.5..2), for MM and CM and for both Kane's and Lagrange's equations,
+    compares (each residual relative to the scale of the quantity it measures):
+
+    - ``mass_matrix``: ``models.mass_matrix`` with the derived ``M`` (per row, relative to its
+      largest entry);
+    - ``forcing``: ``models.forcing`` with the derived ``f`` (relative to the sum of ``|terms|``);
+    - ``speed_derivatives``: the derived equations' residual ``M vdot_model - f`` relative to
+      ``sum_j |M_ij vdot_j| + sum |terms of f_i|``;
+    - ``control_affine_terms``: ``models.control_affine_terms`` with :func:`appendix2_numeric`,
+      per equation of (30): ``|dcoef_k factor_k| / sum_j |coef_j factor_j|`` with the factors
+      ``(thetadot^2, gammadot^2, tau_v, g)`` or ``(thetadot u, gammadot thetadot, tau_w)``;
+    - ``energy``: ``models.kinetic_energy``, ``potential_energy`` and ``energy_rate`` with the
+      derived ``T``, ``U`` (zero hanging down) and ``dE/dt`` along the derived flow.
 
     Returns
     -------
-    float
-        The largest residual found.
+    dict
+        ``{comparison: largest residual}`` for the five comparisons above.
     """
     _require_sympy()
     from . import models
@@ -800,7 +834,13 @@ def check_models(samples: int = 2000, seed: int = 0) -> float:
     ga, u, thd, gd = state[Idx.gamma], state[Idx.u], state[Idx.theta_dot], state[Idx.gamma_dot]
     pargs = [np.asarray(getattr(p, k), dtype=float) for k in PARAM_KEYS]
     shape = (samples,)
-    worst = 0.0
+    keys = ("mass_matrix", "forcing", "speed_derivatives", "control_affine_terms", "energy")
+    worst = dict.fromkeys(keys, 0.0)
+
+    def record(key: str, residual: np.ndarray) -> None:
+        worst[key] = max(worst[key], float(np.max(residual)))
+
+    energy = _numeric_energy()
     for model in (models.Model.MODIFIED, models.Model.CONVENTIONAL):
         c = np.full(shape, model.coupling)
         args = [ga, u, thd, gd, tau1, tau2, c] + pargs
@@ -813,11 +853,11 @@ def check_models(samples: int = 2000, seed: int = 0) -> float:
             f = ff(*args)[:, 0]
             scale = fs(*args)[:, 0]
             rowmax = np.max(np.abs(M), axis=1)
-            worst = max(worst, float(np.max(np.abs(M - M_ref) / rowmax[:, None, :])))
-            worst = max(worst, float(np.max(np.abs(f - f_ref) / scale)))
+            record("mass_matrix", np.abs(M - M_ref) / rowmax[:, None, :])
+            record("forcing", np.abs(f - f_ref) / scale)
             Mv = np.einsum("ijn,jn->in", M, vdot)
             Mv_scale = np.einsum("ijn,jn->in", np.abs(M), np.abs(vdot))
-            worst = max(worst, float(np.max(np.abs(Mv - f) / (Mv_scale + scale))))
+            record("speed_derivatives", np.abs(Mv - f) / (Mv_scale + scale))
         ref = models.control_affine_terms(ga, p, model)
         der = appendix2_numeric(ga, p, model)
         tv, tw = tau1 + tau2, tau1 - tau2
@@ -829,8 +869,17 @@ def check_models(samples: int = 2000, seed: int = 0) -> float:
         for group in groups:
             denom = sum(np.abs(der[k] * fac) for k, fac in group)
             for k, fac in group:
-                worst = max(worst, float(np.max(np.abs((ref[k] - der[k]) * fac) / denom)))
+                record("control_affine_terms", np.abs((ref[k] - der[k]) * fac) / denom)
+        ev = {k: np.broadcast_to(fn(*args), shape) for k, fn in energy.items()}
+        record("energy", np.abs(models.kinetic_energy(state, p) - ev["T"]) / ev["T_scale"])
+        record("energy", np.abs(models.potential_energy(state, p) - ev["U0"]) / ev["U0_scale"])
+        record("energy", np.abs(models.energy_rate(state, p, tau1, tau2, model) - ev["dE"]) / ev["dE_scale"])
     return worst
+
+
+def check_models(samples: int = 2000, seed: int = 0) -> float:
+    """The largest of :func:`check_residuals`: what ``twbr derive --check`` prints last."""
+    return max(check_residuals(samples, seed).values())
 
 
 # --------------------------------------------------------------------------------------------

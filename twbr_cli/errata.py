@@ -64,6 +64,17 @@ ERRATA: tuple[Erratum, ...] = (
         test="tests/test_derive.py::test_eq13_lagrange_rows",
     ),
     Erratum(
+        id="eq7-phi2-sign",
+        where="Eq. (7) vs eq. (8), the second wheel no-slip constraint",
+        paper="(7): xdot cos(theta) + ydot sin(theta) + l thetadot + r_w phi2dot = 0, i.e. "
+        "r_w phi2dot = -(u + l thetadot); (8): xdot cos(theta) + ydot sin(theta) + l thetadot = r_w phi2dot.",
+        derived="The velocity of wheel 2 at its contact gives u + l thetadot - r_w phi2dot = 0, as eq. (8) "
+        "and Table 1 do (and eq. 6 for wheel 1); eq. (7) has the opposite sign of r_w phi2dot.",
+        consequence="None on eq. (14): the paper goes on from eq. (8) and Table 1. Where the slip enters "
+        "(eq. 5 and the wheel-angle conventions phi = -phi1, phi = phi2 of Sect. 2.1.2) is not confirmed.",
+        test="tests/test_derive.py::test_eq6_eq7_constraints",
+    ),
+    Erratum(
         id="eq19-wheel-labels",
         where="Eq. (19)-(21) and Tables 2-3, Kane kinematics of the wheels",
         paper="B_2, P_2 is called the first wheel, with v^P2 = (u1 + l u2) i_1 and "
