@@ -92,16 +92,17 @@ def main() -> None:
     wall = timed(lambda: [simulate_open_loop("MM", P, x_ol, st) for _ in range(n)])
     rows.append(("open loop, per-case solve_ivp DOP853 1e-10", n, span, wall, n * span / wall))
 
-    ref = rows[0][4]
-    ref_cpu = rows[0][1] * rows[0][2] / CPU[0]
     print(f"{'path':46s} {'cases':>6s} {'span':>6s} {'wall s':>8s} {'cpu s':>7s} {'case-s/s':>10s} "
           f"{'M RK4/s':>8s} {'ratio':>8s} {'cpu ratio':>9s}")
-    for (name, n, span, wall, rate), cpu in zip(rows, CPU):
+    for i, ((name, n, span, wall, rate), cpu) in enumerate(zip(rows, CPU)):
+        r = 0 if i < 4 else 4  # closed-loop paths against the closed-loop batch, open loop against its batch
+        ref, ref_cpu = rows[r][4], rows[r][1] * rows[r][2] / CPU[r]
         steps = f"{rate * 1000 / 1e6:8.3g}" if "solve_ivp" not in name else f"{'-':>8s}"
         print(f"{name:46s} {n:6d} {span:6.1f} {wall:8.2f} {cpu:7.2f} {rate:10.1f} {steps} {ref / rate:7.1f}x "
               f"{ref_cpu / (n * span / cpu):8.1f}x")
-    print("ratio: how many times faster the batch numba path is than that path (same machine, same run);\n"
-          "cpu ratio: the same from this process's CPU time (less sensitive to other load)")
+    print("ratio: how many times faster the batch numba path (closed or open loop) is than that path\n"
+          "(same machine, same run); cpu ratio: the same from this process's CPU time (less sensitive\n"
+          "to other load on a shared machine)")
 
     roa = ROOT / "scenarios" / "sweep-roa.yaml"
     if not args.no_sweep and roa.exists():
