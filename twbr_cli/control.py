@@ -69,6 +69,11 @@ so the work-energy residual ``E(t) - E(0) - W(t)`` checks the run (zero for an M
 integration error; for a CM plant it equals the work of CM's spurious term). The scheme is
 held to ``solve_ivp`` (DOP853, tight tolerances) re-integrating the same held torques in
 ``tests/test_control.py``; ``integrator="solve_ivp"`` runs one ``solve_ivp`` per sample instead.
+Accuracy, measured on the paper's start with 1 ms samples: one RK4 step per sample stays within
+1.7e-9 (largest state component, SI units) of DOP853 at 1e-13 over 1 s, and two steps within
+1.0e-10 (order 4); over 2 s of closed loop it is 2e-10 from the ``solve_ivp`` option at 1e-11
+and 2.6x faster (``benchmarks/bench_closed_loop.py``). The work-energy residual of the paper's
+30 s MM run is 1.4e-9 J (sgn) and 9e-12 J (boundary layer) for an energy that grows by 140 J.
 """
 
 from __future__ import annotations
