@@ -543,6 +543,13 @@ def test_paper_notes_in_sync() -> None:
     assert committed == errata.render_markdown(), "run: python -m twbr_cli.errata"
 
 
+def test_agreements_name_existing_tests() -> None:
+    text = (ROOT / "tests" / "test_derive.py").read_text()
+    for _, node in errata.AGREEMENTS:
+        path, _, name = node.partition("::")
+        assert path == "tests/test_derive.py" and re.search(rf"^def {name}\(", text, re.M), node
+
+
 def test_errata_name_existing_tests() -> None:
     ids = set()
     for e in errata.ERRATA:

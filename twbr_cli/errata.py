@@ -165,6 +165,28 @@ ERRATA: tuple[Erratum, ...] = (
 )
 
 
+#: Printed formulas the derivation confirms (``(where, test)``), listed in the notes so that the
+#: ledger says what agrees as plainly as what does not.
+AGREEMENTS: tuple[tuple[str, str], ...] = (
+    ("Eq. (8) and Table 1: the no-slip constraints (from the contact-point velocities)",
+     "tests/test_derive.py::test_contact_constraints_are_eq8_and_table1"),
+    ("Eq. (11): the kinetic energy of the three bodies; eq. (12) up to a constant",
+     "tests/test_derive.py::test_eq11_kinetic_energy_and_eq12_potential"),
+    ("Eq. (13a)-(13d): the Lagrange rows for x, y, theta, phi1",
+     "tests/test_derive.py::test_eq13_lagrange_rows"),
+    ("Eq. (14)/(29): all three equations, for I_1w = m_w r_w^2/2; the modified term and its sign",
+     "tests/test_derive.py::test_eq14_is_disc_wheel_case"),
+    ("Eq. (19)-(21a): the chassis velocity, acceleration and angular velocity",
+     "tests/test_derive.py::test_chassis_kinematics_eq19_eq20"),
+    ("Kane and Lagrange give the same equations (Sect. 2.3: These equations are identical to (14))",
+     "tests/test_derive.py::test_kane_equals_lagrange_equals_models_doc"),
+    ("Energy (Sect. 2.4): MM conserves T + U, CM does not (dE/dt = m_ch h sin(gamma) thetadot^2 u)",
+     "tests/test_derive.py::test_energy_identities"),
+    ("Appendix 2: Psi_u, X_u, Phi_u, Lambda_gamma, Psi_gamma, X_gamma, Phi_gamma, Lambda_theta, Psi_theta",
+     "tests/test_derive.py::test_appendix2_coefficients"),
+)
+
+
 def node_ids(erratum: Erratum) -> list[str]:
     """The pytest node ids an erratum names (``"path::name"``)."""
     return [t.strip() for t in erratum.test.split(";") if t.strip()]
@@ -193,6 +215,9 @@ def render_markdown(errata: tuple[Erratum, ...] = ERRATA) -> str:
     ]
     for e in errata:
         lines.append(f"| [{e.id}](#{e.id}) | {e.where} | {e.status} |")
+    lines.append("")
+    lines += ["What the derivation confirms as printed:", ""]
+    lines += [f"- {where} (`{test}`)" for where, test in AGREEMENTS]
     lines.append("")
     for e in errata:
         lines += [
