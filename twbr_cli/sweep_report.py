@@ -46,8 +46,12 @@ def _bin(v: np.ndarray, edges: np.ndarray) -> np.ndarray:
     return np.clip(np.searchsorted(edges, v, side="right") - 1, 0, edges.size - 2)
 
 
-def heatmap(table: dict[str, np.ndarray], x: str, y: str, value: str, bins: int = 25) -> Figure:
-    """Mean of ``value`` over cells of ``(x, y)``; a grid sweep gets one cell per grid point."""
+def heatmap(table: dict[str, np.ndarray], x: str, y: str, value: str, bins: int = 25,
+            mark: tuple[float, float] | None = None) -> Figure:
+    """Mean of ``value`` over cells of ``(x, y)``; a grid sweep gets one cell per grid point.
+
+    ``mark``: the base case's ``(x, y)``, drawn as a cross (e.g. the paper's own start).
+    """
     labels: dict[str, list[str]] = {}
 
     def axis(k: str) -> np.ndarray:
@@ -75,6 +79,10 @@ def heatmap(table: dict[str, np.ndarray], x: str, y: str, value: str, bins: int 
     mesh = ax.pcolormesh(ex, ey, np.ma.masked_invalid(mean), cmap="RdYlGn" if boolean else "viridis",
                          vmin=0 if boolean else None, vmax=1 if boolean else None, shading="flat")
     fig.colorbar(mesh, ax=ax, label=(f"fraction {value}" if boolean else f"mean {value}"))
+    if mark is not None and x not in labels and y not in labels:
+        ax.plot([mark[0]], [mark[1]], marker="x", color="black", markersize=10, mew=2, ls="none",
+                label="base case")
+        ax.legend(loc="upper right", frameon=True)
     if x in labels:
         ax.set_xticks(range(len(labels[x])), labels[x])
     if y in labels:
@@ -147,6 +155,23 @@ def curve(table: dict[str, np.ndarray], x: str, y: str, group: str | None = None
     return fig
 
 
+def _base_point(spec: SweepSpec, x: str, y: str) -> tuple[float, float] | None:
+    """The base case's value of two varied keys (``rel.*`` and ``error_size``: 0), if numeric."""
+    from .sweep import base_value
+
+    def one(key: str) -> float | None:
+        if key.startswith("rel.") or key == "error_size":
+            return 0.0
+        try:
+            v = base_value(key, spec.base)
+        except (AttributeError, KeyError):
+            return None
+        return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else None
+
+    px, py = one(x), one(y)
+    return None if px is None or py is None else (px, py)
+
+
 def render_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepResult) -> str:
     """The sweep's ``index.html``."""
     from . import __version__
@@ -154,7 +179,8 @@ def render_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepRe
     figures: list[dict[str, Any]] = []
     for h in spec.report.get("heatmaps", []):
         # a grid sweep: one cell per grid point unless bins are given
-        fig = heatmap(table, h["x"], h["y"], h["value"], h.get("bins", 10_000 if spec.grid_shape else 25))
+        fig = heatmap(table, h["x"], h["y"], h["value"], h.get("bins", 10_000 if spec.grid_shape else 25),
+                      mark=_base_point(spec, h["x"], h["y"]))
         figures.append({"title": f"{h['value']} over {h['x']} and {h['y']}", "src": embed(fig), "rows": None})
     for s in spec.report.get("success", []):
         fig, rows = success_curve(table, s["x"], s.get("bins", 10))
