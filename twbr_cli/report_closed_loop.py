@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from . import errata, figures
+from . import errata, figures, models
 from .control import GAIN_KEYS, GAMMA_TOL, TRACKING_FROM, ControllerConfig
 from .models import Model
 from .params import PARAM_DOC, PARAM_KEYS
@@ -267,9 +267,16 @@ def _contrast(results: Sequence[Any]) -> dict[str, Any] | None:
     mm, cm = pick(Model.MODIFIED), pick(Model.CONVENTIONAL)
     if mm is None or cm is None:
         return None
+    S = cm.trajectory.states
+    lam = models.control_affine_terms(S[Idx.gamma], cm.trajectory.params, Model.MODIFIED)["Lambda_theta"]
+    missing = np.abs(lam * S[Idx.theta_dot] * S[Idx.u])  # what the CM-based s3 law lacks [rad/s^2]
+    k5 = float(cm.case.controller.gains.k5)
+    above = missing > k5
     dx = cm.metrics["turn_centre_x"] - mm.metrics["turn_centre_x"]
     dy = cm.metrics["turn_centre_y"] - mm.metrics["turn_centre_y"]
     return {"mm": mm, "cm": cm, "centre_distance": float(np.hypot(dx, dy)),
+            "missing_max": float(np.max(missing)), "k5": k5,
+            "missing_above_until": float(cm.trajectory.t[np.nonzero(above)[0][-1]]) if np.any(above) else None,
             "both_balance": bool(mm.metrics["balanced"] and cm.metrics["balanced"])}
 
 
