@@ -117,6 +117,10 @@ def test_closed_loop_batch_matches_single_case(backend: str) -> None:
         err_b, err_s = res.metrics["max_abs_theta_dot_error"][i], m["max_abs_theta_dot_error"]
         assert err_s - 1e-12 <= err_b <= 1.02 * err_s
         assert bool(res.metrics["balanced"][i]) == m["balanced"]
+        for k in ("final_abs_heading_error", "final_abs_theta_dot_error", "turn_centre_x", "turn_radius"):
+            assert res.metrics[k][i] == pytest.approx(m[k], rel=1e-7, abs=1e-9), k
+        assert m["max_abs_heading_error"] - 1e-12 <= res.metrics["max_abs_heading_error"][i] \
+            <= 1.02 * m["max_abs_heading_error"]
         assert res.metrics["work_energy_residual"][i] < 1e-6
 
 
@@ -161,3 +165,8 @@ def test_batch_cases_are_independent() -> None:
 def test_bad_span_is_an_error() -> None:
     with pytest.raises(ValueError, match="multiple"):
         batch.simulate_open_loop_batch("MM", P, np.zeros(7), 1.0005, 1e-3)
+
+
+def test_batch_reports_every_closed_loop_metric() -> None:
+    """The batch path's closed-loop metrics are exactly control.closed_loop_metrics' names."""
+    assert set(batch.CLOSED_LOOP_METRICS) == set(control.METRIC_KEYS)

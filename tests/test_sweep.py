@@ -170,6 +170,9 @@ def test_random_samples_are_seeded_and_relative(folder: Path) -> None:
         (GRID.replace("model: [modified, conventional]", "integration.rtol: [1.0e-6]"),
          "line 4: simulation.path: integration.rtol varies only with path: single"),
         ("name: [1\n", "not valid YAML"),
+        (GRID.replace("metric: energy_max_rel_drift, below", "metric: energy_drift, below"),
+         "line 8: success: unknown metric 'energy_drift'"),
+        (GRID.replace("value: energy_max_rel_drift}", "value: nope}"), "line 10: report.heatmaps.0.value: unknown"),
     ],
 )
 def test_bad_sweep_files_exit_2_and_write_nothing(folder: Path, text: str, message: str) -> None:

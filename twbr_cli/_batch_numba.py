@@ -242,8 +242,8 @@ def control_batch(X, Z, Pc, Cc, G, thd_ref, g_ref, phi, limit):
     return out
 
 
-#: Rows of the metric array closed_loop returns (batch.CLOSED_LOOP_METRICS order).
-N_CL_METRICS = 9
+#: Rows of the metric array closed_loop returns (batch.KERNEL_METRICS order).
+N_CL_METRICS = 10
 
 
 @njit(cache=True)
@@ -251,8 +251,8 @@ def closed_loop(X0, P, C, Pc, Cc, G, thd_ref, g_ref, phi, limit, dts, t_end, sub
                 balance_tol, track_from):
     """Digital closed loop of every case: control at each sample, ``substeps`` RK4 steps between.
 
-    Returns the final states ``(7, N)`` and the metrics ``(9, N)`` in the order of
-    ``batch.CLOSED_LOOP_METRICS``, measured at every control sample.
+    Returns the final states ``(7, N)`` and the metrics ``(10, N)`` in the order of
+    ``batch.KERNEL_METRICS``, measured at every control sample.
     """
     N = X0.shape[1]
     final = np.empty((7, N))
@@ -278,6 +278,8 @@ def closed_loop(X0, P, C, Pc, Cc, G, thd_ref, g_ref, phi, limit, dts, t_end, sub
         err_sq = 0.0
         n_err = 0
         resid = 0.0
+        head = 0.0
+        th0 = th
         ok = True
         for j in range(n + 1):
             t = j * dt
@@ -300,6 +302,7 @@ def closed_loop(X0, P, C, Pc, Cc, G, thd_ref, g_ref, phi, limit, dts, t_end, sub
                 err_sq += e * e
                 n_err += 1
             resid = max(resid, abs(_energy(g, u, thd, gd, cst) - E0 - w))
+            head = max(head, abs(th - (th0 + thd_ref[k] * t)))
             if j == n:
                 break
             xi, xi_d, u_d, th_d = xi + dt * u, xi_d + dt * u_d, u_d + dt * udot_d, th_d + dt * thd_ref[k]
@@ -328,4 +331,5 @@ def closed_loop(X0, P, C, Pc, Cc, G, thd_ref, g_ref, phi, limit, dts, t_end, sub
         M[6, k] = tv / (n * dt)
         M[7, k] = resid
         M[8, k] = 1.0 if abs(g) < balance_tol else 0.0
+        M[9, k] = head
     return final, M

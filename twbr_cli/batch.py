@@ -59,11 +59,16 @@ TRACK_FROM = 5.0
 
 #: Metrics of an open-loop batch run, one value per case.
 OPEN_LOOP_METRICS: tuple[str, ...] = ("energy_initial", "energy_max_abs_drift", "energy_max_rel_drift")
-#: Metrics of a closed-loop batch run, one value per case (names as ``control.closed_loop_metrics``).
-CLOSED_LOOP_METRICS: tuple[str, ...] = (
+#: Metrics the closed-loop kernels accumulate over the control samples, in their row order.
+KERNEL_METRICS: tuple[str, ...] = (
     "final_abs_gamma", "settle_time_gamma", "max_abs_theta_dot_error", "rms_theta_dot_error",
     "peak_abs_tau1", "peak_abs_tau2", "torque_total_variation_per_s", "work_energy_residual",
-    "balanced",
+    "balanced", "max_abs_heading_error",
+)
+#: Metrics of a closed-loop batch run, one value per case: the names (and meaning) of
+#: ``control.closed_loop_metrics``; the last five come from the final state.
+CLOSED_LOOP_METRICS: tuple[str, ...] = KERNEL_METRICS + (
+    "final_abs_heading_error", "final_abs_theta_dot_error", "turn_centre_x", "turn_centre_y", "turn_radius",
 )
 
 
@@ -350,9 +355,25 @@ def simulate_closed_loop_batch(
             np.full(N, dt), float(t_end), int(substeps),
             BALANCE_TOL, TRACK_FROM,
         )
-    metrics = {name: M[i] for i, name in enumerate(CLOSED_LOOP_METRICS)}
+    metrics = {name: M[i] for i, name in enumerate(KERNEL_METRICS)}
+    metrics.update(_final_state_metrics(x0, final, config, float(t_end), N))
     finite = np.all(np.isfinite(final), axis=0)
     return BatchResult(final, metrics, float(t_end), dt, int(substeps), backend, finite)
+
+
+def _final_state_metrics(x0: np.ndarray, final: np.ndarray, config: Any, t_end: float, N: int) -> dict:
+    """The path metrics of ``control.closed_loop_metrics`` that depend on the final state only."""
+    from . import control
+
+    thd_ref = _per_case(config.theta_dot_d, N, 0.0)
+    centre = control.turn_centre(final)
+    return {
+        "final_abs_heading_error": np.abs(final[Idx.theta] - (x0[Idx.theta] + thd_ref * t_end)),
+        "final_abs_theta_dot_error": np.abs(final[Idx.theta_dot] - thd_ref),
+        "turn_centre_x": centre[0],
+        "turn_centre_y": centre[1],
+        "turn_radius": np.hypot(centre[0] - final[Idx.x], centre[1] - final[Idx.y]),
+    }
 
 
 def _closed_loop_numpy(c, plant_params, x0, config, dt, n, substeps):
@@ -374,6 +395,8 @@ def _closed_loop_numpy(c, plant_params, x0, config, dt, n, substeps):
     err_sq = np.zeros(N)
     n_err = 0
     resid = np.zeros(N)
+    head = np.zeros(N)
+    th0 = x[Idx.theta].copy()
     alive = np.ones(N, bool)
     with np.errstate(all="ignore"):
         for j in range(n + 1):
@@ -394,6 +417,7 @@ def _closed_loop_numpy(c, plant_params, x0, config, dt, n, substeps):
                 err_sq = err_sq + e * e
                 n_err += 1
             resid = np.fmax(resid, np.abs(models.total_energy(x, plant_params) - e0 - w))
+            head = np.fmax(head, np.abs(x[Idx.theta] - (th0 + thd_ref * t)))
             if j == n:
                 break
             z = control.advance_controller_state(x, z, out.udot_d, config)
@@ -407,6 +431,7 @@ def _closed_loop_numpy(c, plant_params, x0, config, dt, n, substeps):
         np.sqrt(err_sq / n_err) if n_err else np.full(N, np.nan),
         peak1, peak2, tv / (n * dt), resid,
         (np.abs(g) < BALANCE_TOL).astype(float),
+        head,
     ])
     M[:, ~alive] = np.nan
     M[8, ~alive] = 0.0

@@ -264,6 +264,18 @@ def base_value(key: str, base: BaseCase) -> Any:
     return value.value if isinstance(value, Model) else value
 
 
+def metric_names(kind: str, path: str) -> tuple[str, ...]:
+    """The metric columns a sweep of this kind and path writes (besides inputs and ``passed``)."""
+    finals = tuple(f"final_{s}" for s in STATE_LABELS) + ("failed",)
+    if kind == "open_loop":
+        return batch.OPEN_LOOP_METRICS + finals + (("nfev",) if path == "single" else ())
+    if path == "single":
+        from . import control
+
+        return tuple(control.METRIC_KEYS) + finals
+    return batch.CLOSED_LOOP_METRICS + finals
+
+
 # --------------------------------------------------------------------------- the sweep spec
 
 
@@ -564,6 +576,14 @@ def parse_sweep(text: str, source: str, folder: Path) -> SweepSpec:
                 _int(e["bins"], f"{path}.bins", problems, minimum=1)
             report[section].append(dict(e))
 
+    if base is not None:
+        known = set(metric_names(base.kind, simulation.path)) | {"passed"}
+        if success[0] not in known:
+            problems.add("success", f"unknown metric {success[0]!r} (one of {', '.join(sorted(known))})")
+        for section, key in (("heatmaps", "value"), ("curves", "y")):
+            for i, e in enumerate(report[section]):
+                if key in e and e[key] not in known and e[key] not in columns:
+                    problems.add(f"report.{section}.{i}.{key}", f"unknown metric {e[key]!r}")
     if simulation.path == "batch":
         for k in varied:
             if k.startswith("integration."):
