@@ -80,12 +80,13 @@ def test_loader_builds_controller_configs(tmp_path: Path) -> None:
         ("rate_hz: 1000", "rate_hz: 333", "whole multiples of the control period"),
         ("    checks:", "    expect: conserved\n    tolerance: 1.0e-8\n    checks:",
          "14: cases[0].expect: open-loop energy check"),
+        ("balanced: {mm_balanced}", "tracks: true",
+         "14: cases[0].checks.tracks: tracking is measured after 5 s: needs integration.t_end > 5"),
     ],
 )
 def test_bad_closed_loop_input_names_key_and_line(tmp_path: Path, old: str, new: str, message: str) -> None:
-    text = SCENARIO.replace("{mm_balanced}", "false")
-    assert old in text
-    path = write(tmp_path, text.replace(old, new, 1))
+    assert old in SCENARIO
+    path = write(tmp_path, SCENARIO.replace(old, new, 1).replace("{mm_balanced}", "false"))
     with pytest.raises(InputError) as info:
         load_scenario(path)
     assert any(message in line for line in info.value.problems), info.value.problems

@@ -676,7 +676,7 @@ def _parse_closed_loop_checks(node: _Node, problems: _Problems) -> ClosedLoopChe
 def _parse_closed_loop(mapping: dict[str, _Node], node: _Node, problems: _Problems, ctx: CaseContext) -> Case | None:
     """A ``kind: closed_loop`` case: ``model`` is the plant's; ``controller`` merges over the
     top-level ``controller:`` section; ``checks`` declares what the run must show."""
-    from .control import ControllerConfig, Gains, control_grid
+    from .control import TRACKING_FROM, ControllerConfig, Gains, control_grid
 
     for key in ("expect", "tolerance"):
         if key in mapping:
@@ -688,6 +688,10 @@ def _parse_closed_loop(mapping: dict[str, _Node], node: _Node, problems: _Proble
     case_ctl = _parse_controller_mapping(mapping["controller"], problems) if "controller" in mapping else {}
     checks = _parse_closed_loop_checks(mapping["checks"], problems) if "checks" in mapping else ClosedLoopChecks()
     if top is None or case_ctl is None or checks is None or common is None:
+        return None
+    if checks.tracks is not None and ctx.settings.t_end <= TRACKING_FROM:
+        problems.add(mapping["checks"], _join(mapping["checks"].path, "tracks"),
+                     f"tracking is measured after {TRACKING_FROM:g} s: needs integration.t_end > {TRACKING_FROM:g}")
         return None
     merged = {**top, **case_ctl}
     merged["gains"] = {**top.get("gains", {}), **case_ctl.get("gains", {})}
