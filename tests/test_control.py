@@ -360,3 +360,16 @@ def test_envelopes_hold_the_full_rate_range() -> None:
         np.testing.assert_array_equal(coarse.extra[key + "_hi"], hi)
     # the chattering the envelope reveals: tau1 flips by ~2 k1 / X_u between samples late in the run
     assert np.min(coarse.extra["tau1_hi"][50:] - coarse.extra["tau1_lo"][50:]) > 0.5
+
+
+def test_diverging_loop_is_a_clear_simulation_error() -> None:
+    """The MM-based controller on a CM plant: its -Lambda_theta thd u / X_theta, which the CM
+    plant does not cancel, feeds the yaw rate back on itself (thdd ~ +m_ch h sin(g) u thd / J),
+    and the yaw rate runs away within 2 s. That is reported as one error naming the case and
+    the time, with no numpy warnings on the way (warnings are errors in this suite)."""
+    from twbr_cli.simulate import SimulationError
+
+    cfg = ControllerConfig(model=Model.MODIFIED, params=P)
+    with pytest.raises(SimulationError, match=r"case 'mm-on-cm': state became non-finite at t = 1\.\d+ s"):
+        C.simulate_closed_loop(Model.CONVENTIONAL, P, PAPER_X0, cfg, IntegrationSettings(t_end=3.0, sample_dt=0.01),
+                               label="mm-on-cm")

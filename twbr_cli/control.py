@@ -60,6 +60,11 @@ Choices the paper leaves open (twbr's answers)
 - **Torque limit.** Optional, per wheel: each ``tau_i`` is clipped to ``[-limit, limit]``
   after the split (as a motor driver would); the controller states are not wound back.
 
+Domain: the law divides by ``X_u``, ``b = X_gamma / X_u`` and ``X_theta``. ``X_theta`` and
+``X_gamma`` never vanish; ``X_u`` (proportional to ``A_gamma / r_w + m_ch h cos gamma``) does,
+at ``|gamma| = 2.58 rad`` for Table 5, far below the horizontal: the controller is meant for an
+upper-half-plane chassis, as in the paper.
+
 The plant
 ---------
 :func:`simulate_closed_loop` integrates the plant (MM or CM, its own parameters) between
