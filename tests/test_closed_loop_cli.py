@@ -72,7 +72,8 @@ def test_loader_builds_controller_configs(tmp_path: Path) -> None:
         ("k3: 0.4", "k3: -0.4", "7: controller.gains.k3: must be non-negative, got -0.4"),
         ("k3: 0.4", "k9: 0.4", "7: controller.gains.k9: unknown key"),
         ("rate_hz: 1000", "rate_hz: 0", "6: controller.rate_hz: must be positive, got 0"),
-        ("boundary_layer: 0.05", "boundary_layer: -1", "18: cases[1].controller.boundary_layer: must be positive"),
+        ("boundary_layer: 0.05", "boundary_layer: -1",
+         "18: cases[1].controller.boundary_layer: must be positive"),
         ("checks: {work_energy_tolerance: 1.0e-6,", "checks: {tolerance: 1.0e-6,",
          "14: cases[0].checks.tolerance: unknown key"),
         ("controller: {model: modified}", "controller: {}",
@@ -160,7 +161,8 @@ def test_shipped_paper_closed_loop_scenario() -> None:
 @pytest.mark.slow
 def test_paper_closed_loop_end_to_end(tmp_path: Path) -> None:
     """The shipped study: both controllers balance, only the MM-based one tracks."""
-    res = CliRunner().invoke(app, ["run", str(ROOT / "scenarios/paper-closed-loop.yaml"), "--out", str(tmp_path)])
+    scenario = ROOT / "scenarios/paper-closed-loop.yaml"
+    res = CliRunner().invoke(app, ["run", str(scenario), "--out", str(tmp_path)])
     assert res.exit_code == 0, res.output
     summary = json.loads((tmp_path / "paper-closed-loop" / "summary.json").read_text())
     mm, cm = summary["cases"]["MM-controller"]["metrics"], summary["cases"]["CM-controller"]["metrics"]

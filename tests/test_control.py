@@ -371,5 +371,5 @@ def test_diverging_loop_is_a_clear_simulation_error() -> None:
 
     cfg = ControllerConfig(model=Model.MODIFIED, params=P)
     with pytest.raises(SimulationError, match=r"case 'mm-on-cm': state became non-finite at t = 1\.\d+ s"):
-        C.simulate_closed_loop(Model.CONVENTIONAL, P, PAPER_X0, cfg, IntegrationSettings(t_end=3.0, sample_dt=0.01),
-                               label="mm-on-cm")
+        C.simulate_closed_loop(Model.CONVENTIONAL, P, PAPER_X0, cfg,
+                               IntegrationSettings(t_end=3.0, sample_dt=0.01), label="mm-on-cm")

@@ -276,7 +276,8 @@ def _contrast(results: Sequence[Any]) -> dict[str, Any] | None:
     dy = cm.metrics["turn_centre_y"] - mm.metrics["turn_centre_y"]
     return {"mm": mm, "cm": cm, "centre_distance": float(np.hypot(dx, dy)),
             "missing_max": float(np.max(missing)), "k5": k5,
-            "missing_above_until": float(cm.trajectory.t[np.nonzero(above)[0][-1]]) if np.any(above) else None,
+            "missing_above_until": (float(cm.trajectory.t[np.nonzero(above)[0][-1]])
+                                    if np.any(above) else None),
             "both_balance": bool(mm.metrics["balanced"] and cm.metrics["balanced"])}
 
 

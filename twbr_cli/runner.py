@@ -187,8 +187,10 @@ class ScenarioResult:
             if c.case.controller is not None:
                 m = c.metrics
                 lines.append(f"{state}  {c.case_id:<12} plant {c.model.short}, controller "
-                             f"{c.case.controller.model.short}  final |gamma| = {m['final_abs_gamma']:.2e} rad, "
-                             f"max |thetadot - thetadot_d| after 5 s = {m['max_abs_theta_dot_error']:.3g} rad/s, "
+                             f"{c.case.controller.model.short}  "
+                             f"final |gamma| = {m['final_abs_gamma']:.2e} rad, "
+                             f"max |thetadot - thetadot_d| after 5 s = "
+                             f"{m['max_abs_theta_dot_error']:.3g} rad/s, "
                              f"work-energy residual = {m['work_energy_residual']:.2e} J")
             else:
                 lines.append(f"{state}  {c.case_id:<12} {c.model.short}  E0 = {e['initial_total']:.4f} J, "

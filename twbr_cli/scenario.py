@@ -548,7 +548,8 @@ CONTROLLER_KEYS: tuple[str, ...] = (
     "plant_integrator", "substeps",
 )
 PLANT_INTEGRATORS: tuple[str, ...] = ("rk4", "solve_ivp")
-CLOSED_LOOP_CHECK_KEYS: tuple[str, ...] = ("balanced", "tracks", "tracking_tolerance", "work_energy_tolerance")
+CLOSED_LOOP_CHECK_KEYS: tuple[str, ...] = (
+    "balanced", "tracks", "tracking_tolerance", "work_energy_tolerance")
 
 
 @dataclass(frozen=True)
@@ -570,17 +571,20 @@ class ClosedLoopChecks:
         out: list[tuple[bool, str]] = []
         if self.balanced is not None:
             ok = bool(metrics["balanced"]) == self.balanced
-            out.append((ok, f"balanced expected {self.balanced}: final |gamma| = {metrics['final_abs_gamma']:.2e} rad"))
+            out.append((ok, f"balanced expected {self.balanced}: "
+                            f"final |gamma| = {metrics['final_abs_gamma']:.2e} rad"))
         if self.tracks is not None:
             err = metrics["max_abs_theta_dot_error"]
             tracked = bool(err < self.tracking_tolerance)
             rel = "<" if tracked else ">="
-            out.append((tracked == self.tracks, f"tracks expected {self.tracks}: max |thetadot - thetadot_d| after 5 s "
+            out.append((tracked == self.tracks, f"tracks expected {self.tracks}: "
+                        f"max |thetadot - thetadot_d| after 5 s "
                         f"= {err:.3g} rad/s {rel} {self.tracking_tolerance:g}"))
         if self.work_energy_tolerance is not None:
             res = metrics["work_energy_residual"]
             ok = bool(res <= self.work_energy_tolerance)
-            out.append((ok, f"work-energy residual {res:.2e} J {'<=' if ok else '>'} {self.work_energy_tolerance:.1e} J"))
+            rel = "<=" if ok else ">"
+            out.append((ok, f"work-energy residual {res:.2e} J {rel} {self.work_energy_tolerance:.1e} J"))
         return out
 
 
@@ -673,7 +677,9 @@ def _parse_closed_loop_checks(node: _Node, problems: _Problems) -> ClosedLoopChe
     return ClosedLoopChecks(**kwargs) if ok else None
 
 
-def _parse_closed_loop(mapping: dict[str, _Node], node: _Node, problems: _Problems, ctx: CaseContext) -> Case | None:
+def _parse_closed_loop(
+    mapping: dict[str, _Node], node: _Node, problems: _Problems, ctx: CaseContext
+) -> Case | None:
     """A ``kind: closed_loop`` case: ``model`` is the plant's; ``controller`` merges over the
     top-level ``controller:`` section; ``checks`` declares what the run must show."""
     from .control import TRACKING_FROM, ControllerConfig, Gains, control_grid
@@ -683,21 +689,26 @@ def _parse_closed_loop(mapping: dict[str, _Node], node: _Node, problems: _Proble
             problems.add(mapping[key], mapping[key].path,
                          "open-loop energy check; a closed-loop case declares checks: {balanced, tracks, "
                          "tracking_tolerance, work_energy_tolerance}")
-    common = _parse_common({k: v for k, v in mapping.items() if k not in ("expect", "tolerance")}, node, problems, ctx)
+    shared = {k: v for k, v in mapping.items() if k not in ("expect", "tolerance")}
+    common = _parse_common(shared, node, problems, ctx)
     top = ctx.sections.get("controller", {})
     case_ctl = _parse_controller_mapping(mapping["controller"], problems) if "controller" in mapping else {}
-    checks = _parse_closed_loop_checks(mapping["checks"], problems) if "checks" in mapping else ClosedLoopChecks()
+    checks = ClosedLoopChecks()
+    if "checks" in mapping:
+        checks = _parse_closed_loop_checks(mapping["checks"], problems)
     if top is None or case_ctl is None or checks is None or common is None:
         return None
     if checks.tracks is not None and ctx.settings.t_end <= TRACKING_FROM:
         problems.add(mapping["checks"], _join(mapping["checks"].path, "tracks"),
-                     f"tracking is measured after {TRACKING_FROM:g} s: needs integration.t_end > {TRACKING_FROM:g}")
+                     f"tracking is measured after {TRACKING_FROM:g} s: "
+                     f"needs integration.t_end > {TRACKING_FROM:g}")
         return None
     merged = {**top, **case_ctl}
     merged["gains"] = {**top.get("gains", {}), **case_ctl.get("gains", {})}
     if merged.get("model") is None:
         problems.add(node, _join(node.path, "controller.model"),
-                     "missing (the controller's model: modified or conventional; here or in the top-level controller:)")
+                     "missing (the controller's model: modified or conventional; here or in the "
+                     "top-level controller:)")
         return None
     ctl_params = common["params"]
     for source in (top, case_ctl):  # top-level controller params first, then the case's
@@ -708,7 +719,8 @@ def _parse_closed_loop(mapping: dict[str, _Node], node: _Node, problems: _Proble
     kwargs = {k: merged[k] for k in ("rate_hz", "boundary_layer", "torque_limit", "theta_dot_d", "gamma_d")
               if k in merged}
     try:
-        config = ControllerConfig(model=merged["model"], params=ctl_params, gains=Gains(**merged["gains"]), **kwargs)
+        config = ControllerConfig(model=merged["model"], params=ctl_params, gains=Gains(**merged["gains"]),
+                                  **kwargs)
         control_grid(ctx.settings, config)
     except ValueError as err:
         problems.add(node, node.path, str(err))
