@@ -62,6 +62,11 @@ def test_loader_builds_controller_configs(tmp_path: Path) -> None:
     assert mm.controller.boundary_layer is None and mm.controller.gains == control.Gains()
     assert mm.closed_loop.checks.work_energy_tolerance == 1e-6 and mm.closed_loop.checks.balanced is False
     assert cm.closed_loop.checks.balanced is None
+    assert mm.closed_loop.plant_integrator == "rk4" and mm.closed_loop.substeps == 1
+    text = SCENARIO.replace("{mm_balanced}", "false").replace(
+        "  theta_dot_d: 1\n", "  theta_dot_d: 1\n  plant_integrator: solve_ivp\n  substeps: 2\n")
+    opts = parse_scenario(text).cases[1].closed_loop
+    assert opts.plant_integrator == "solve_ivp" and opts.substeps == 2
 
 
 @pytest.mark.parametrize(
@@ -79,6 +84,9 @@ def test_loader_builds_controller_configs(tmp_path: Path) -> None:
         ("controller: {model: modified}", "controller: {}",
          "10: cases[0].controller.model: missing"),
         ("rate_hz: 1000", "rate_hz: 333", "whole multiples of the control period"),
+        ("theta_dot_d: 1", "substeps: 0", "8: controller.substeps: must be a positive whole number"),
+        ("theta_dot_d: 1", "plant_integrator: euler",
+         "8: controller.plant_integrator: must be one of rk4, solve_ivp, got 'euler'"),
         ("    checks:", "    expect: conserved\n    tolerance: 1.0e-8\n    checks:",
          "14: cases[0].expect: open-loop energy check"),
         ("balanced: {mm_balanced}", "tracks: true",
