@@ -12,6 +12,7 @@ from typer.testing import CliRunner
 
 from twbr_cli import control, sweep
 from twbr_cli.cli import app
+from twbr_cli.errors import InputError
 from twbr_cli.params import RobotParams
 
 BASE = """\
@@ -88,19 +89,19 @@ def test_interrupted_sweep_resumes(folder: Path, monkeypatch: pytest.MonkeyPatch
 
     def flaky(chunk):
         calls["n"] += 1
-        if calls["n"] > 2 and chunk.index >= 0:
+        if calls["n"] > 2:
             raise KeyboardInterrupt
         return real(chunk)
 
     monkeypatch.setattr(sweep, "run_chunk", flaky)
-    with pytest.raises(sweep.Interrupted, match="1 of 3 chunks kept"):
+    with pytest.raises(sweep.Interrupted, match="2 of 3 chunks kept"):
         sweep.run_sweep_file(spec, folder / "out", workers=1, progress=False)
     assert not (folder / "out" / "grid").exists(), "no half-written report"
     kept = list((folder / "out" / ".grid.partial" / "chunks").glob("chunk-*.npz"))
-    assert len(kept) == 1  # warm-up call, then one chunk finished before the interruption
+    assert len(kept) == 2  # two chunks finished before the interruption
     monkeypatch.setattr(sweep, "run_chunk", real)
     res = sweep.run_sweep_file(spec, folder / "out", workers=1, progress=False)
-    assert res.resumed_chunks == 1
+    assert res.resumed_chunks == 2
     sweep.run_sweep_file(spec, folder / "fresh", workers=1, progress=False)
     assert (folder / "out" / "grid" / "results.csv").read_text() == \
         (folder / "fresh" / "grid" / "results.csv").read_text()
@@ -173,6 +174,8 @@ def test_random_samples_are_seeded_and_relative(folder: Path) -> None:
         (GRID.replace("metric: energy_max_rel_drift, below", "metric: energy_drift, below"),
          "line 8: success: unknown metric 'energy_drift'"),
         (GRID.replace("value: energy_max_rel_drift}", "value: nope}"), "line 10: report.heatmaps.0.value: unknown"),
+        (GRID.replace("dt: 0.001", "dt: 0.003"),
+         "line 2: base: the base case's integration.t_end = 0.5 s is not a whole number of steps dt = 0.003 s"),
     ],
 )
 def test_bad_sweep_files_exit_2_and_write_nothing(folder: Path, text: str, message: str) -> None:
@@ -267,6 +270,14 @@ def test_shipped_closed_loop_sweeps_load(name: str) -> None:
         assert spec.grid_shape == (100, 100) and spec.n_samples == 10_000 and spec.simulation.t_end == 10
     else:
         assert spec.n_samples == 2000 and "error_size" in spec.samples
+
+
+def test_closed_loop_periods_are_checked(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(sweep, "_load_base", lambda path, case: (_closed_loop_base(), "closed"))
+    text = CLOSED.replace("controller.rate_hz: [500, 1000]", "controller.rate_hz: [300.5, 1000]")
+    with pytest.raises(InputError, match="line 4: simulation.t_end: t_end = 1 s is not a whole number of control "
+                                         "periods at 300.5 Hz"):
+        sweep.load_sweep(write(folder, "cl.yaml", text))
 
 
 def test_closed_loop_single_path_matches_batch(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:

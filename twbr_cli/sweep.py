@@ -264,6 +264,32 @@ def base_value(key: str, base: BaseCase) -> Any:
     return value.value if isinstance(value, Model) else value
 
 
+def _whole(a: float, b: float) -> bool:
+    """Whether ``a`` is a whole, positive number of ``b``."""
+    n = a / b
+    return round(n) >= 1 and abs(n - round(n)) <= 1e-6 * max(1.0, n)
+
+
+def _check_periods(base: BaseCase, sim: Simulation, samples: dict[str, np.ndarray], problems: _Problems) -> None:
+    """The span (and output interval) must be whole numbers of the step / control period."""
+    t_end = sim.t_end if sim.t_end is not None else base.settings.t_end
+    where = "simulation.t_end" if sim.t_end is not None else "base"
+    what = "t_end" if sim.t_end is not None else "the base case's integration.t_end"
+    if base.kind == "open_loop":
+        if sim.path == "batch" and not _whole(t_end, sim.dt):
+            problems.add(where, f"{what} = {t_end:g} s is not a whole number of steps dt = {sim.dt:g} s")
+        return
+    rates = samples.get("controller.rate_hz", np.array([base.controller.rate_hz]))
+    for rate in sorted(set(np.asarray(rates, float).tolist())):
+        if not rate > 0:
+            problems.add("controller.rate_hz", f"rates must be positive, got {rate:g}")
+        elif not _whole(t_end, 1.0 / rate):
+            problems.add(where, f"{what} = {t_end:g} s is not a whole number of control periods at {rate:g} Hz")
+        elif sim.path == "single" and not _whole(base.settings.sample_dt, 1.0 / rate):
+            problems.add("base", f"the output interval {base.settings.sample_dt:g} s is not a whole number of "
+                         f"control periods at {rate:g} Hz")
+
+
 def metric_names(kind: str, path: str) -> tuple[str, ...]:
     """The metric columns a sweep of this kind and path writes (besides inputs and ``passed``)."""
     finals = tuple(f"final_{s}" for s in STATE_LABELS) + ("failed",)
@@ -584,6 +610,8 @@ def parse_sweep(text: str, source: str, folder: Path) -> SweepSpec:
             for i, e in enumerate(report[section]):
                 if key in e and e[key] not in known and e[key] not in columns:
                     problems.add(f"report.{section}.{i}.{key}", f"unknown metric {e[key]!r}")
+    if base is not None:
+        _check_periods(base, simulation, samples, problems)
     if simulation.path == "batch":
         for k in varied:
             if k.startswith("integration."):
@@ -832,15 +860,16 @@ class _Executor:
 
 
 def _warm_up(spec: SweepSpec) -> None:
-    """Run two cases in this process first: numba kernels compile (or load) once, before forking."""
-    tiny = Chunk(-1, spec.base, dataclasses.replace(spec.simulation, t_end=spec.simulation.dt * 2
-                                                    if spec.base.kind == "open_loop" else None),
-                 {k: v[:2] for k, v in spec.samples.items() if k in spec.varied})
-    if spec.simulation.path == "batch":
-        if spec.base.kind == "closed_loop":
-            dt = 1.0 / float(spec.base.controller.rate_hz)
-            tiny = dataclasses.replace(tiny, simulation=dataclasses.replace(spec.simulation, t_end=2 * dt))
-        run_chunk(tiny)
+    """Step the base case for two periods in this process: the numba kernels compile (or load
+    from numba's cache) once, before the worker processes fork from it."""
+    if spec.simulation.path != "batch":
+        return
+    b, sim = spec.base, spec.simulation
+    if b.kind == "open_loop":
+        batch.simulate_open_loop_batch(b.model, b.params, b.x0, 2 * sim.dt, sim.dt, b.tau, sim.backend)
+    else:
+        batch.simulate_closed_loop_batch(b.model, b.params, b.x0[:, None], b.controller,
+                                         2.0 / float(b.controller.rate_hz), 1, sim.backend)
 
 
 class Interrupted(TwbrError):
