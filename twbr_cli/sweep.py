@@ -270,7 +270,9 @@ def _whole(a: float, b: float) -> bool:
     return round(n) >= 1 and abs(n - round(n)) <= 1e-6 * max(1.0, n)
 
 
-def _check_periods(base: BaseCase, sim: Simulation, samples: dict[str, np.ndarray], problems: _Problems) -> None:
+def _check_periods(
+    base: BaseCase, sim: Simulation, samples: dict[str, np.ndarray], problems: _Problems
+) -> None:
     """The span (and output interval) must be whole numbers of the step / control period."""
     t_end = sim.t_end if sim.t_end is not None else base.settings.t_end
     where = "simulation.t_end" if sim.t_end is not None else "base"
@@ -284,10 +286,11 @@ def _check_periods(base: BaseCase, sim: Simulation, samples: dict[str, np.ndarra
         if not rate > 0:
             problems.add("controller.rate_hz", f"rates must be positive, got {rate:g}")
         elif not _whole(t_end, 1.0 / rate):
-            problems.add(where, f"{what} = {t_end:g} s is not a whole number of control periods at {rate:g} Hz")
+            problems.add(where, f"{what} = {t_end:g} s is not a whole number of control periods "
+                                f"at {rate:g} Hz")
         elif sim.path == "single" and not _whole(base.settings.sample_dt, 1.0 / rate):
-            problems.add("base", f"the output interval {base.settings.sample_dt:g} s is not a whole number of "
-                         f"control periods at {rate:g} Hz")
+            problems.add("base", f"the output interval {base.settings.sample_dt:g} s is not a whole "
+                                 f"number of control periods at {rate:g} Hz")
 
 
 def metric_names(kind: str, path: str) -> tuple[str, ...]:
