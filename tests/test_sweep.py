@@ -66,7 +66,8 @@ def test_grid_sweep_writes_csv_and_report(folder: Path) -> None:
     assert {"initial_state.gamma", "model", "energy_max_rel_drift", "passed", "final_gamma"} <= set(rows[0])
     # MM conserves energy (passes), CM does not: the criterion separates the two models
     for r in rows:
-        assert r["passed"] == ("1" if r["model"] == "modified" else "0") or float(r["initial_state.gamma"]) == 0.0
+        expected = "1" if r["model"] == "modified" else "0"
+        assert r["passed"] == expected or float(r["initial_state.gamma"]) == 0.0
     html = (folder / "out" / "grid" / "index.html").read_text()
     assert html.count("data:image/png;base64,") == 3
     assert not list((folder / "out").glob(".grid*")), "partial and temporary folders are removed"
@@ -158,24 +159,28 @@ def test_random_samples_are_seeded_and_relative(folder: Path) -> None:
     ("text", "message"),
     [
         (GRID.replace("case: MM", "case: XX"), "line 3: case: no case 'XX'"),
-        (GRID.replace("initial_state.gamma:", "initial_state.gama:"), "line 6: grid.initial_state.gama: unknown state"),
+        (GRID.replace("initial_state.gamma:", "initial_state.gama:"),
+         "line 6: grid.initial_state.gama: unknown state"),
         (GRID.replace("num: 5", "num: -5"), "line 6: grid.initial_state.gamma.num: expected an integer >= 1"),
         (GRID.replace("path: batch", "path: fast"), "line 4: simulation.path: expected one of batch, single"),
         (GRID.replace("model: [modified, conventional]", "model: [modified, bogus]"),
          "line 7: grid.model.1: unknown model 'bogus'"),
-        (GRID.replace("y: model", "y: params.h"), "line 10: report.heatmaps.0.y: 'params.h' is not a varied column"),
+        (GRID.replace("y: model", "y: params.h"),
+         "line 10: report.heatmaps.0.y: 'params.h' is not a varied column"),
         (GRID + "extra: 1\n", "line 13: extra: unknown key"),
         (GRID.replace("  model: [modified, conventional]\n", "  controller.gains.k1: [1, 2]\n"),
          "line 7: grid.controller.gains.k1: the base case is open loop"),
-        (GRID.replace("base: base.yaml", "base: nothere.yaml"), "line 2: base: the base scenario does not load"),
+        (GRID.replace("base: base.yaml", "base: nothere.yaml"),
+         "line 2: base: the base scenario does not load"),
         (GRID.replace("model: [modified, conventional]", "integration.rtol: [1.0e-6]"),
          "line 4: simulation.path: integration.rtol varies only with path: single"),
         ("name: [1\n", "not valid YAML"),
         (GRID.replace("metric: energy_max_rel_drift, below", "metric: energy_drift, below"),
          "line 8: success: unknown metric 'energy_drift'"),
-        (GRID.replace("value: energy_max_rel_drift}", "value: nope}"), "line 10: report.heatmaps.0.value: unknown"),
+        (GRID.replace("value: energy_max_rel_drift}", "value: nope}"),
+         "line 10: report.heatmaps.0.value: unknown"),
         (GRID.replace("dt: 0.001", "dt: 0.003"),
-         "line 2: base: the base case's integration.t_end = 0.5 s is not a whole number of steps dt = 0.003 s"),
+         "line 2: base: the base case's integration.t_end = 0.5 s is not a whole number of steps"),
     ],
 )
 def test_bad_sweep_files_exit_2_and_write_nothing(folder: Path, text: str, message: str) -> None:
@@ -200,8 +205,8 @@ def _closed_loop_base() -> sweep.BaseCase:
     x0 = np.array([0, 0, 0, np.pi / 4, 0, 0, 0.0])
     from twbr_cli.simulate import IntegrationSettings
 
-    return sweep.BaseCase("closed_loop", sweep.Model.MODIFIED, p, x0, IntegrationSettings(t_end=2.0, sample_dt=0.01),
-                          (0.0, 0.0), cfg)
+    settings = IntegrationSettings(t_end=2.0, sample_dt=0.01)
+    return sweep.BaseCase("closed_loop", sweep.Model.MODIFIED, p, x0, settings, (0.0, 0.0), cfg)
 
 
 CLOSED = """\
@@ -220,7 +225,7 @@ success: {metric: final_abs_gamma, below: 0.5}
 
 
 def test_closed_loop_sweep_varies_controller_separately(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """Controller parameters, gains and model vary apart from the plant; each row equals a direct batch run."""
+    """Controller parameters, gains and model vary apart from the plant; rows equal direct batch runs."""
     base = _closed_loop_base()
     monkeypatch.setattr(sweep, "_load_base", lambda path, case: (base, "closed"))
     spec = sweep.load_sweep(write(folder, "cl.yaml", CLOSED))
@@ -244,7 +249,8 @@ def test_dask_local_cluster_gives_the_same_results(folder: Path) -> None:
     distributed = pytest.importorskip("distributed")
     spec = write(folder, "grid.yaml", GRID)
     sweep.run_sweep_file(spec, folder / "local", workers=1, progress=False)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cl:
         res = sweep.run_sweep_file(spec, folder / "dask", scheduler=cl.scheduler_address, progress=False)
     assert res.n_samples == 10
     assert (folder / "local" / "grid" / "results.csv").read_text() == \
