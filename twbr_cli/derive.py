@@ -648,7 +648,7 @@ def _derived_energy() -> tuple[Any, Any, Any]:
 
 def _cache_path() -> Path:
     src = Path(__file__).read_bytes()
-    key = hashlib.sha256(src + sm.__version__.encode()).hexdigest()[:16]
+    key = hashlib.sha256(src + sm.__version__.encode() + repr(PARAM_KEYS).encode()).hexdigest()[:16]
     base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "twbr"
     return base / f"derive-{key}.txt"
 

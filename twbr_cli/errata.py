@@ -89,7 +89,7 @@ ERRATA: tuple[Erratum, ...] = (
         id="appendix2-lambda-u",
         where="Appendix 2, Lambda_u",
         paper="Lambda_u = (-B_u C_gamma - A_gamma C_u) / (A_u A_gamma - B_u B_gamma)",
-        derived="Lambda_u = (+B_u C_gamma - A_gamma C_u) / (A_u A_gamma - B_u B_gamma). The other eight "
+        derived="Lambda_u = (+B_u C_gamma - A_gamma C_u) / (A_u A_gamma - B_u B_gamma). The other seven "
         "coefficients of (30a), (30b) and Lambda_theta, Psi_theta agree with the derivation.",
         consequence="The printed sign flips the gyroscopic part of the thetadot^2 feed-forward in tau_v.",
         test="tests/test_derive.py::test_appendix2_coefficients",
