@@ -80,7 +80,8 @@ def main() -> None:
     rows.append(("closed loop, single case (RK4, control.py)", n, span, wall, n * span / wall))
     n, span = 1, 1.0 * q
     st = IntegrationSettings(t_end=span, sample_dt=0.01, rtol=1e-8, atol=1e-10)
-    wall = timed(lambda: control.simulate_closed_loop("MM", P, starts(1)[:, 0], cfg, st, integrator="solve_ivp"))
+    x1 = starts(1)[:, 0]
+    wall = timed(lambda: control.simulate_closed_loop("MM", P, x1, cfg, st, integrator="solve_ivp"))
     rows.append(("closed loop, per-case solve_ivp per sample", n, span, wall, n * span / wall))
 
     x_ol = np.array([0, 0, 0, np.pi / 2, 4.0, np.pi / 5, np.pi / 10])
@@ -111,7 +112,8 @@ def main() -> None:
         t = time.perf_counter()
         proc = subprocess.run(cmd, capture_output=True, text=True)
         wall = time.perf_counter() - t
-        print(f"\n$ {' '.join(cmd)}\n{proc.stdout.strip().splitlines()[-1] if proc.stdout.strip() else proc.stderr}")
+        last = proc.stdout.strip().splitlines()[-1] if proc.stdout.strip() else proc.stderr
+        print(f"\n$ {' '.join(cmd)}\n{last}")
         print(f"whole command, wall: {wall:.1f} s (exit {proc.returncode})")
 
 

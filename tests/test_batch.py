@@ -68,7 +68,8 @@ def test_open_loop_backends_agree() -> None:
     b = batch.simulate_open_loop_batch(c, P, x0, 1.0, 1e-3, tau=(0.1, -0.2), backend="numba")
     assert a.backend == "numpy" and b.backend == "numba"
     assert np.max(np.abs(a.final_states - b.final_states)) < 1e-10
-    assert np.allclose(a.metrics["energy_max_abs_drift"], b.metrics["energy_max_abs_drift"], rtol=1e-6, atol=1e-12)
+    np.testing.assert_allclose(a.metrics["energy_max_abs_drift"], b.metrics["energy_max_abs_drift"],
+                               rtol=1e-6, atol=1e-12)
 
 
 @pytest.mark.parametrize("model", ["modified", "conventional"])
@@ -79,7 +80,8 @@ def test_open_loop_batch_matches_solve_ivp(model: str) -> None:
     2e-6 is RK4's global error at this step (it scales with h^4).
     """
     x0 = np.array([0, 0, 0, np.pi / 2, 4.0, np.pi / 5, np.pi / 10])
-    ref = simulate_open_loop(model, P, x0, IntegrationSettings(t_end=10.0, sample_dt=1e-3, rtol=1e-12, atol=1e-12))
+    tight = IntegrationSettings(t_end=10.0, sample_dt=1e-3, rtol=1e-12, atol=1e-12)
+    ref = simulate_open_loop(model, P, x0, tight)
     got = batch.simulate_open_loop_batch(model, P, np.tile(x0[:, None], (1, 3)), 10.0, 1e-3)
     assert np.max(np.abs(got.final_states - ref.final_state[:, None])) < 2e-6
     drift_ref = np.max(np.abs(ref.energy - ref.energy[0]))
@@ -91,9 +93,10 @@ def test_open_loop_batch_matches_solve_ivp(model: str) -> None:
 
 def test_rk4_error_is_fourth_order() -> None:
     x0 = np.array([0, 0, 0, np.pi / 2, 4.0, np.pi / 5, np.pi / 10])
-    ref = simulate_open_loop("MM", P, x0, IntegrationSettings(t_end=2.0, sample_dt=0.5, rtol=1e-13, atol=1e-13))
-    errs = [np.max(np.abs(batch.simulate_open_loop_batch("MM", P, x0, 2.0, h).final_states[:, 0] - ref.final_state))
-            for h in (4e-3, 2e-3)]
+    tight = IntegrationSettings(t_end=2.0, sample_dt=0.5, rtol=1e-13, atol=1e-13)
+    ref = simulate_open_loop("MM", P, x0, tight)
+    errs = [np.max(np.abs(batch.simulate_open_loop_batch("MM", P, x0, 2.0, h).final_states[:, 0]
+                          - ref.final_state)) for h in (4e-3, 2e-3)]
     assert 10.0 < errs[0] / errs[1] < 22.0  # 2^4 = 16
 
 
@@ -110,8 +113,8 @@ def test_closed_loop_batch_matches_single_case(backend: str) -> None:
         assert np.max(np.abs(res.final_states[:, i] - tr.final_state)) < 1e-9
         assert res.metrics["final_abs_gamma"][i] == pytest.approx(m["final_abs_gamma"], rel=1e-8, abs=1e-12)
         assert res.metrics["peak_abs_tau1"][i] == pytest.approx(m["peak_abs_tau1"], rel=1e-9)
-        assert res.metrics["torque_total_variation_per_s"][i] == pytest.approx(m["torque_total_variation_per_s"],
-                                                                               rel=1e-8)
+        tv = m["torque_total_variation_per_s"]
+        assert res.metrics["torque_total_variation_per_s"][i] == pytest.approx(tv, rel=1e-8)
         # the batch measures at every control sample (1 kHz), the single case at its output samples
         # (100 Hz): a max over a superset, within 2 % here (the yaw rate chatters at the sample rate)
         err_b, err_s = res.metrics["max_abs_theta_dot_error"][i], m["max_abs_theta_dot_error"]
@@ -142,11 +145,12 @@ def test_closed_loop_backends_agree_with_mismatch_and_options() -> None:
     n = 12
     x0 = np.zeros((7, n))
     x0[3] = np.linspace(-0.8, 0.8, n)
-    cfg = control.ControllerConfig(model="CM", params=random_params(n, 8), boundary_layer=0.1, torque_limit=5.0,
-                                   gains=control.Gains(k2=np.linspace(2, 6, n)))
+    cfg = control.ControllerConfig(model="CM", params=random_params(n, 8), boundary_layer=0.1,
+                                   torque_limit=5.0, gains=control.Gains(k2=np.linspace(2, 6, n)))
     plant = random_params(n, 9)
-    a = batch.simulate_closed_loop_batch(np.array([1.0, 0.0] * 6), plant, x0, cfg, 2.0, substeps=2, backend="numpy")
-    b = batch.simulate_closed_loop_batch(np.array([1.0, 0.0] * 6), plant, x0, cfg, 2.0, substeps=2, backend="numba")
+    mixed = np.array([1.0, 0.0] * 6)  # MM and CM plants in one batch
+    a = batch.simulate_closed_loop_batch(mixed, plant, x0, cfg, 2.0, substeps=2, backend="numpy")
+    b = batch.simulate_closed_loop_batch(mixed, plant, x0, cfg, 2.0, substeps=2, backend="numba")
     ok = np.isfinite(a.final_states).all(axis=0)
     assert np.max(np.abs(a.final_states[:, ok] - b.final_states[:, ok])) < 1e-8
     for k in batch.CLOSED_LOOP_METRICS:

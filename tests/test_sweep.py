@@ -224,7 +224,9 @@ success: {metric: final_abs_gamma, below: 0.5}
 """
 
 
-def test_closed_loop_sweep_varies_controller_separately(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_closed_loop_sweep_varies_controller_separately(
+    folder: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """Controller parameters, gains and model vary apart from the plant; rows equal direct batch runs."""
     base = _closed_loop_base()
     monkeypatch.setattr(sweep, "_load_base", lambda path, case: (base, "closed"))
@@ -281,7 +283,8 @@ def test_shipped_closed_loop_sweeps_load(name: str) -> None:
 def test_closed_loop_periods_are_checked(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(sweep, "_load_base", lambda path, case: (_closed_loop_base(), "closed"))
     text = CLOSED.replace("controller.rate_hz: [500, 1000]", "controller.rate_hz: [300.5, 1000]")
-    with pytest.raises(InputError, match="line 4: simulation.t_end: t_end = 1 s is not a whole number of control "
+    with pytest.raises(InputError, match="line 4: simulation.t_end: t_end = 1 s is not a whole number of "
+                                         "control "
                                          "periods at 300.5 Hz"):
         sweep.load_sweep(write(folder, "cl.yaml", text))
 
