@@ -304,3 +304,11 @@ def test_closed_loop_single_path_matches_batch(folder: Path, monkeypatch: pytest
         assert float(a["final_gamma"]) == pytest.approx(float(b["final_gamma"]), abs=1e-9)
         assert float(a["peak_abs_tau1"]) == pytest.approx(float(b["peak_abs_tau1"]), rel=1e-9)
         assert a["passed"] == b["passed"]
+
+
+def test_bad_workers_or_scheduler_exit_2_and_write_nothing(folder: Path) -> None:
+    spec = write(folder, "grid.yaml", GRID)
+    out = folder / "out"
+    result = CliRunner().invoke(app, ["sweep", str(spec), "--out", str(out), "--workers", "0"])
+    assert result.exit_code == 2 and "--workers must be at least 1" in result.output
+    assert not any(out.iterdir())

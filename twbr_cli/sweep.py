@@ -953,7 +953,12 @@ def run_sweep(spec: SweepSpec, out: Path, scheduler: str | None = None, workers:
     todo = [ch for ch in chunks if ch.index not in done]
     if todo:
         _warm_up(spec)
-        executor = _Executor(scheduler, workers)
+        try:
+            executor = _Executor(scheduler, workers)
+        except TwbrError:
+            if not done:  # nothing computed yet: leave nothing behind
+                shutil.rmtree(partial, ignore_errors=True)
+            raise
         bar = _progress(spec.n_samples, spec.name) if progress else None
         try:
             if bar is not None:
