@@ -38,7 +38,9 @@ plant); ``initial_state.<component>``; ``integration.<field>``; ``tau1``, ``tau2
 closed-loop cases ``controller.model``, ``controller.params.<symbol>`` (the controller's own
 model, separately from the plant), ``controller.gains.<gain>`` and ``controller.<option>``
 (any other field of ``control.ControllerConfig``, e.g. ``rate_hz``, ``boundary_layer``,
-``torque_limit``, ``theta_dot_d``).
+``torque_limit``, ``theta_dot_d``). Varying ``params.*`` changes the plant only: the controller
+keeps the parameters the base case gave it (that is a mismatch study); vary both keys to
+move them together.
 
 Execution: the samples are drawn (seeded) up front and cut into chunks; each chunk is one
 task for local worker processes (default) or a Dask distributed cluster (``--scheduler``).
