@@ -1,7 +1,7 @@
 """The symbolic derivation (Kane = Lagrange = twbr's models), the paper's printed formulas
 held against it, the energy identities, ``twbr derive`` and the errata ledger.
 
-Most tests use the cached derivation (``derive._derived``, computed once per process, ~30 s
+Most tests use the cached derivation (``derive._derived``, computed once per process, ~9 s
 without a cache file); the tests that redo both derivations from scratch are marked slow.
 """
 

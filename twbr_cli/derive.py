@@ -26,7 +26,7 @@ equations are projected on the admissible motions ``qdot = S(q) (u, thetadot, ga
 which removes the multipliers. Both end in ``M(gamma) vdot = f`` over
 ``v = (u, thetadot, gammadot)``, the canonical form of :mod:`twbr_cli.models`.
 
-Everything slow (the two derivations, the simplifications, Appendix 2: ~30 s) is cached as
+Everything slow (the two derivations, the simplifications, Appendix 2: ~9 s) is cached as
 ``srepr`` text in ``$XDG_CACHE_HOME/twbr`` (default ``~/.cache/twbr``), in a file whose
 name holds a hash of this module's source and the sympy version, so a stale cache cannot
 be read (a corrupt one is rebuilt). Set ``TWBR_NO_CACHE=1`` to bypass it. The cache holds
@@ -472,19 +472,24 @@ def _solve_accelerations(M: Any, f: Any) -> tuple[Any, Any, Any]:
     return ud, thdd, gdd
 
 
+def _tidy(expr: Any) -> Any:
+    """One rational function over a common denominator (``cancel``; 6x cheaper than ``simplify``)."""
+    return sm.factor_terms(sm.cancel(expr))
+
+
 def _affine_from(M: Any, f: Any) -> dict[str, Any]:
     s = symbols()
     ud, thdd, gdd = _solve_accelerations(M, f)
     thd, gd, u, tau1, g = s["theta_dot"], s["gamma_dot"], s["u"], s["tau1"], s["g"]
     out = {}
     for key, e in (("u", ud), ("gamma", gdd)):
-        out[f"Lambda_{key}"] = sm.simplify(sm.diff(e, thd, 2) / 2)
-        out[f"Psi_{key}"] = sm.simplify(sm.diff(e, gd, 2) / 2)
-        out[f"X_{key}"] = sm.simplify(sm.diff(e, tau1))
-        out[f"Phi_{key}"] = sm.simplify(sm.diff(e, g))
-    out["Lambda_theta"] = sm.simplify(sm.diff(thdd, u, thd))
-    out["Psi_theta"] = sm.simplify(sm.diff(thdd, gd, thd))
-    out["X_theta"] = sm.simplify(sm.diff(thdd, tau1))
+        out[f"Lambda_{key}"] = _tidy(sm.diff(e, thd, 2) / 2)
+        out[f"Psi_{key}"] = _tidy(sm.diff(e, gd, 2) / 2)
+        out[f"X_{key}"] = _tidy(sm.diff(e, tau1))
+        out[f"Phi_{key}"] = _tidy(sm.diff(e, g))
+    out["Lambda_theta"] = _tidy(sm.diff(thdd, u, thd))
+    out["Psi_theta"] = _tidy(sm.diff(thdd, gd, thd))
+    out["X_theta"] = _tidy(sm.diff(thdd, tau1))
     return {k: out[k] for k in AFFINE_NAMES}
 
 
@@ -497,10 +502,10 @@ def _zero_dynamics_from(affine: dict[str, Any]) -> dict[str, Any]:
     """
     ratio = affine["X_gamma"] / affine["X_u"]
     return {
-        "ZD_theta2": sm.simplify(affine["Lambda_gamma"] - ratio * affine["Lambda_u"]),
-        "ZD_gamma2": sm.simplify(affine["Psi_gamma"] - ratio * affine["Psi_u"]),
-        "ZD_g": sm.simplify(affine["Phi_gamma"] - ratio * affine["Phi_u"]),
-        "ZD_udot": sm.simplify(ratio),
+        "ZD_theta2": _tidy(affine["Lambda_gamma"] - ratio * affine["Lambda_u"]),
+        "ZD_gamma2": _tidy(affine["Psi_gamma"] - ratio * affine["Psi_u"]),
+        "ZD_g": _tidy(affine["Phi_gamma"] - ratio * affine["Phi_u"]),
+        "ZD_udot": _tidy(ratio),
     }
 
 
