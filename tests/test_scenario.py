@@ -88,6 +88,22 @@ def test_case_overrides() -> None:
     assert cm.tau == (0.1, -0.1)
 
 
+def test_case_integration_overrides_merge_over_the_scenario() -> None:
+    text = VALID.replace("  - id: CM\n", "  - id: CM\n    integration: {rtol: 1.0e-6, method: RK45}\n")
+    s = parse_scenario(text, "s.yaml")
+    mm, cm = s.cases
+    assert mm.settings == s.settings
+    assert (cm.settings.rtol, cm.settings.method) == (1e-6, "RK45")
+    assert (cm.settings.t_end, cm.settings.sample_dt, cm.settings.atol) == (1.0, 0.1, s.settings.atol)
+
+
+def test_case_integration_override_errors_name_the_case() -> None:
+    text = VALID.replace("  - id: CM\n", "  - id: CM\n    integration: {rtol: -1}\n")
+    problems = problems_of(text)
+    assert len(problems) == 1 and "cases[1].integration.rtol: must be positive" in problems[0], problems
+    assert problems[0].startswith(f"s.yaml:{line_of(text, 'rtol: -1')}: ")
+
+
 @pytest.mark.parametrize(
     ("text", "value"),
     [("pi/2", math.pi / 2), ("-pi/10", -math.pi / 10), ("3*pi/4", 3 * math.pi / 4), ("1e-8", 1e-8),

@@ -20,6 +20,7 @@ Format (every key is checked; unknown keys, wrong types and missing fields are e
         model: modified              # modified | conventional (MM | CM)
         params: {h: 0.25}            # optional per-case overrides
         initial_state: {u: 2}        # optional per-case overrides
+        integration: {rtol: 1.0e-8}  # optional per-case overrides
         tau: [0, 0]                  # optional constant torques (tau1, tau2) [N m]
         expect: conserved            # optional: conserved | not-conserved
         tolerance: 1.0e-8            # with expect: bound on max |E - E0| / |E0| (relative)
@@ -69,6 +70,7 @@ a top-level section is one entry of :data:`SECTIONS`. :class:`Case` carries a fr
 from __future__ import annotations
 
 import ast
+import dataclasses
 import math
 import operator
 import re
@@ -423,9 +425,12 @@ def _parse_state(node: _Node, problems: _Problems, base: np.ndarray | None) -> n
 _SETTING_KEYS = ("t_end", "sample_dt", "method", "rtol", "atol", "max_step")
 
 
-def _parse_settings(node: _Node | None, problems: _Problems) -> IntegrationSettings | None:
+def _parse_settings(node: _Node | None, problems: _Problems,
+                    base: IntegrationSettings | None = None) -> IntegrationSettings | None:
+    """Integration settings; keys not given keep ``base``'s values (the defaults if None)."""
+    base = base if base is not None else IntegrationSettings()
     if node is None:
-        return IntegrationSettings()
+        return base
     mapping = _mapping(node, problems, _SETTING_KEYS)
     if mapping is None:
         return None
@@ -443,7 +448,7 @@ def _parse_settings(node: _Node | None, problems: _Problems) -> IntegrationSetti
     if not ok:
         return None
     try:
-        return IntegrationSettings(**kwargs)
+        return dataclasses.replace(base, **kwargs)
     except ValueError as err:
         problems.add(node, node.path, str(err))
         return None
@@ -474,7 +479,9 @@ class CaseContext:
 
 
 #: Keys every case kind accepts.
-COMMON_CASE_KEYS: tuple[str, ...] = ("id", "kind", "model", "params", "initial_state", "expect", "tolerance")
+COMMON_CASE_KEYS: tuple[str, ...] = (
+    "id", "kind", "model", "params", "initial_state", "integration", "expect", "tolerance",
+)
 
 
 def _parse_common(mapping: dict[str, _Node], node: _Node, problems: _Problems,
@@ -500,6 +507,10 @@ def _parse_common(mapping: dict[str, _Node], node: _Node, problems: _Problems,
     if "initial_state" in mapping and ctx.x0 is not None:
         x0 = _parse_state(mapping["initial_state"], problems, ctx.x0)
     ok &= x0 is not None
+    settings = ctx.settings
+    if "integration" in mapping and ctx.settings is not None:
+        settings = _parse_settings(mapping["integration"], problems, ctx.settings)
+    ok &= settings is not None
     expect = None
     if "expect" in mapping:
         kind = _string(mapping["expect"], problems, choices=EXPECTATIONS)
@@ -517,7 +528,8 @@ def _parse_common(mapping: dict[str, _Node], node: _Node, problems: _Problems,
         ok = False
     if not ok or ctx.settings is None:
         return None
-    return {"id": case_id, "model": model, "params": params, "x0": x0, "expect": expect}
+    return {"id": case_id, "model": model, "params": params, "x0": x0, "settings": settings,
+            "expect": expect}
 
 
 def _parse_open_loop(
@@ -537,7 +549,7 @@ def _parse_open_loop(
         tau = (values[0], values[1])
     if common is None:
         return None
-    return Case(kind="open_loop", settings=ctx.settings, tau=tau, line=node.line, **common)
+    return Case(kind="open_loop", tau=tau, line=node.line, **common)
 
 
 # --------------------------------------------------------------------------- closed loop
@@ -698,7 +710,7 @@ def _parse_closed_loop(
         checks = _parse_closed_loop_checks(mapping["checks"], problems)
     if top is None or case_ctl is None or checks is None or common is None:
         return None
-    if checks.tracks is not None and ctx.settings.t_end <= TRACKING_FROM:
+    if checks.tracks is not None and common["settings"].t_end <= TRACKING_FROM:
         problems.add(mapping["checks"], _join(mapping["checks"].path, "tracks"),
                      f"tracking is measured after {TRACKING_FROM:g} s: "
                      f"needs integration.t_end > {TRACKING_FROM:g}")
@@ -721,13 +733,13 @@ def _parse_closed_loop(
     try:
         config = ControllerConfig(model=merged["model"], params=ctl_params, gains=Gains(**merged["gains"]),
                                   **kwargs)
-        control_grid(ctx.settings, config)
+        control_grid(common["settings"], config)
     except ValueError as err:
         problems.add(node, node.path, str(err))
         return None
     options = ClosedLoopOptions(checks=checks, plant_integrator=merged.get("plant_integrator", "rk4"),
                                 substeps=int(merged.get("substeps", 1)))
-    return Case(kind="closed_loop", settings=ctx.settings, controller=config, closed_loop=options,
+    return Case(kind="closed_loop", controller=config, closed_loop=options,
                 line=node.line, **common)
 
 
