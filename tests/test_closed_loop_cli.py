@@ -129,10 +129,10 @@ def test_run_writes_closed_loop_report(tmp_path: Path) -> None:
     assert mm["passed"] is True
 
     html = (folder / "index.html").read_text()
-    for anchor in ("fig7", "fig8", "fig9", "fig10", "torques", "sliding", "work", "choices"):
+    for anchor in ("fig7", "fig8", "fig9", "fig10", "torques", "sliding", "work", "contact", "choices"):
         assert f'id="{anchor}"' in html
     assert "Torque split" in html and "τ1 = (τ_v + τ_w)/2" in html
-    assert html.count("data:image/png;base64,") == 7
+    assert html.count("data:image/png;base64,") == 8  # Figs. 7-10, torques, sliding, work, contact
 
 
 def test_failed_closed_loop_check_exit_1(tmp_path: Path) -> None:

@@ -60,6 +60,16 @@ def test_paper_regression(tmp_path: Path) -> None:
             assert got["energy"][key] == pytest.approx(want["energy"][key], rel=tol["initial_rel"])
         for key, value in want["final_state"].items():
             assert got["final_state"][key] == pytest.approx(value, abs=tol["final_abs"], rel=tol["final_rel"]), (cid, key)
+        contact = want["contact"]
+        assert got["contact"]["first_lift_wheel"] == contact["first_lift_wheel"], cid
+        for key in ("min_N1", "min_N2", "first_lift_time", "max_friction_ratio"):
+            if contact[key] is None:
+                assert got["contact"][key] is None, (cid, key)
+            else:
+                assert got["contact"][key] == pytest.approx(contact[key], abs=tol["contact_abs"]), (cid, key)
+    # the paper's MM free response lifts wheel 1 (left, inside the turn) early; CM keeps both down
+    assert summary["cases"]["MM"]["contact"]["first_lift_wheel"] == 1
+    assert summary["cases"]["CM"]["contact"]["first_lift_time"] is None
     mm, cm = summary["cases"]["MM"]["energy"], summary["cases"]["CM"]["energy"]
     # MM: integrator error only; may not regress
     assert 0 < mm["max_rel_drift"] <= tol["mm_drift_factor"] * golden["cases"]["MM"]["energy"]["max_rel_drift"]
@@ -109,7 +119,8 @@ def test_report_contents(tmp_path: Path) -> None:
                    "hypothesis", "Errata", "wheel-spin-inertia", "initial-potential-energy", "numpy", "scipy",
                    "gamma: pi/2", "All 2 cases passed"):
         assert needle in html, needle
-    assert html.count("data:image/png;base64,") == 3
+    assert html.count("data:image/png;base64,") == 5  # Figs. 4-6 and the normal forces (close-up, whole run)
+    assert "Wheel contact" in html and "no-lift assumption" in html
     assert "http://" not in html and "https://" not in html  # opens from disk, no network
     from twbr_cli import errata
 
@@ -123,6 +134,8 @@ def test_report_contents(tmp_path: Path) -> None:
                                        "max_abs_drift", "max_rel_drift"}
         assert set(case["final_state"]) == {"x", "y", "theta", "gamma", "u", "theta_dot", "gamma_dot"}
         assert case["model"] in ("modified", "conventional")
+        assert set(case["contact"]) == {"min_N1", "min_N2", "first_lift_time", "first_lift_wheel",
+                                        "max_friction_ratio"}
     csv = np.loadtxt(folder / "trajectory-MM.csv", delimiter=",", skiprows=1)
     assert csv.shape == (41, 11)
     np.testing.assert_allclose(csv[:, 10], csv[:, 8] + csv[:, 9], rtol=1e-14)

@@ -160,6 +160,40 @@ def fig6_energy(results: Sequence[Drawable]) -> Figure:
     return fig
 
 
+def contact_figure(results: Sequence, t_max: float | None = None) -> Figure:
+    """Normal forces ``N1`` (wheel 1, left) and ``N2`` (wheel 2, right) against time, one panel a case.
+
+    Each result needs ``case_id``, ``model``, ``t``, ``contact_forces``
+    (:class:`twbr_cli.models.ContactForces`) and ``contact`` (``runner.contact_summary``).
+    Below the zero line the ground would have to pull: a vertical line marks the first lift.
+    ``t_max`` limits the time axis (the whole run by default).
+    """
+    n = len(results)
+    fig = _new(12.0, 3.4 * ((n + 1) // 2))
+    axes = np.atleast_1d(fig.subplots((n + 1) // 2, 2 if n > 1 else 1, squeeze=False)).ravel()
+    for ax, r in zip(axes, results):
+        colour = MODEL_COLOURS[r.model]
+        cf = r.contact_forces
+        ax.plot(r.t, cf.N1, color=colour, linewidth=0.8, label=r"$N_1$ (wheel 1, left)")
+        ax.plot(r.t, cf.N2, color=colour, linewidth=0.8, linestyle=":", label=r"$N_2$ (wheel 2, right)")
+        ax.axhline(0.0, color="#444444", linewidth=0.8)
+        lift = r.contact.get("first_lift_time")
+        if lift is not None:
+            ax.axvline(lift, color="#b00020", linewidth=0.9, linestyle="--",
+                       label=f"wheel {r.contact['first_lift_wheel']} lifts, t = {lift:.3f} s")
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("normal force [N]")
+        if t_max is not None:
+            ax.set_xlim(r.t[0], min(t_max, r.t[-1]))
+        label = f"{r.case_id} ({r.model.short})" if r.case_id != r.model.short else r.case_id
+        ax.set_title(f"{label}: ground normal forces", loc="left", fontsize=10)
+        ax.legend(frameon=False, fontsize=8, loc="upper right")
+        _finish(ax)
+    for ax in axes[n:]:
+        ax.set_visible(False)
+    return fig
+
+
 def embed(fig: Figure, fmt: str = "png") -> str:
     """The figure as an inline ``data:`` URI (``png``) or as SVG markup (``svg``)."""
     buf = io.BytesIO()

@@ -177,6 +177,29 @@ def _state_rows(result: ScenarioResult) -> list[dict[str, Any]]:
     return rows
 
 
+#: Time span [s] of the report's close-up of the normal forces (the first lift is early).
+CONTACT_ZOOM_S = 5.0
+
+
+def contact_sentence(result: ScenarioResult) -> str:
+    """One plain sentence per case: does the model's no-lift assumption hold along it?"""
+    parts = []
+    for c in result.cases:
+        k = c.contact
+        if k["first_lift_time"] is None:
+            parts.append(f"{c.case_id} ({c.model.short}): both wheels stay loaded for the whole run "
+                         f"(min N1 = {k['min_N1']:.2f} N, min N2 = {k['min_N2']:.2f} N), so the model's "
+                         "no-lift assumption holds along it.")
+        else:
+            parts.append(f"{c.case_id} ({c.model.short}): the normal force on wheel {k['first_lift_wheel']} "
+                         f"falls below zero at t = {k['first_lift_time']:.3f} s (min N1 = {k['min_N1']:.2f} N, "
+                         f"min N2 = {k['min_N2']:.2f} N): there the ground would have to pull the wheel "
+                         "down, so a real robot would lift that wheel and the model's no-lift assumption "
+                         "fails; the rest of this trajectory is what the equations give, not what a real "
+                         "robot would do.")
+    return " ".join(parts)
+
+
 def render_open_loop(
     result: ScenarioResult, paper_rows: list[dict[str, Any]], fig_format: str = "png"
 ) -> str:
@@ -188,6 +211,8 @@ def render_open_loop(
         "fig4": figures.embed(figures.fig4_path(result.cases), fig_format),
         "fig5": figures.embed(figures.fig5_panels(result.cases), fig_format),
         "fig6": figures.embed(figures.fig6_energy(result.cases), fig_format),
+        "contact": figures.embed(figures.contact_figure(result.cases), fig_format),
+        "contact_zoom": figures.embed(figures.contact_figure(result.cases, t_max=CONTACT_ZOOM_S), fig_format),
     }
     result.seconds["figures"] = time.perf_counter() - start
     s = result.scenario
@@ -208,6 +233,8 @@ def render_open_loop(
         generated=_dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
         css=_env.loader.get_source(_env, "style.css")[0],
         drift_floor=figures.DRIFT_FLOOR,
+        contact_sentence=contact_sentence(result),
+        contact_zoom=CONTACT_ZOOM_S,
     )
 
 

@@ -210,6 +210,7 @@ def fig_work_energy(results: Sequence[Any]) -> Figure:
 FIGURES = {
     "fig7": fig7_path, "fig8": fig8_theta_dot, "fig9": fig9_u, "fig10": fig10_gamma,
     "torques": fig_torques, "sliding": fig_sliding, "work": fig_work_energy,
+    "contact": figures.contact_figure,
 }
 
 
@@ -289,7 +290,7 @@ def render_closed_loop(
     ``paper_rows`` (the open-loop energy comparison) is accepted for the common renderer
     signature of :data:`twbr_cli.report.RENDERERS` and not used: Sect. 3.4 prints no numbers.
     """
-    from .report import _env, versions
+    from .report import _env, contact_sentence, versions
 
     start = time.perf_counter()
     cases = list(result.cases)
@@ -327,6 +328,7 @@ def render_closed_loop(
         gamma_tol=GAMMA_TOL,
         tracking_from=TRACKING_FROM,
         residual_floor=RESIDUAL_FLOOR,
+        contact_sentence=contact_sentence(result),
         versions=versions(),
         generated=_dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
         css=_env.loader.get_source(_env, "style.css")[0],

@@ -24,9 +24,10 @@ from typing import Any, Callable
 import numpy as np
 
 from .errors import InputError, TwbrError
+from . import models
 from .models import Model
 from .scenario import Case, Scenario, load_scenario
-from .simulate import SimulationError, Trajectory, simulate_open_loop
+from .simulate import IntegrationSettings, SimulationError, Trajectory, simulate_open_loop
 from .state import STATE_LABELS
 
 #: Columns of ``trajectory-<case id>.csv``: time, the state, then energies (SI units).
@@ -76,6 +77,8 @@ class CaseResult:
         self.kinetic = traj.kinetic
         self.potential = traj.potential
         self._energy_series = self.kinetic + self.potential
+        self.contact_forces = case_contact_forces(self.case, traj)
+        self.contact = contact_summary(self.t, self.contact_forces)
 
     @property
     def passed(self) -> bool:
@@ -89,10 +92,12 @@ class CaseResult:
             "passed": self.passed,
             "checks": [{"passed": ok, "message": msg} for ok, msg in self.checks],
             "energy": self.energy,
+            "contact": _json_safe(self.contact),
             "final_state": {k: float(v) for k, v in zip(STATE_LABELS, self.trajectory.final_state)},
             "initial_state": {k: float(v) for k, v in zip(STATE_LABELS, self.case.x0)},
             "params": self.case.params.as_dict(),
             "tau": list(self.case.tau),
+            "integration": settings_dict(self.case.settings),
             "samples": int(self.t.size),
             "nfev": self.trajectory.nfev,
             "seconds": round(self.seconds, 3),
@@ -111,9 +116,74 @@ class CaseResult:
                 "plant_integrator": {"method": options.plant_integrator, "substeps": options.substeps}}
 
 
+def settings_dict(settings: IntegrationSettings) -> dict[str, Any]:
+    """Integration settings as JSON (``max_step`` infinite written as ``"inf"``)."""
+    return {
+        "method": settings.method, "rtol": settings.rtol, "atol": settings.atol,
+        "max_step": settings.max_step if np.isfinite(settings.max_step) else "inf",
+        "t_end": settings.t_end, "sample_dt": settings.sample_dt,
+    }
+
+
 def _json_safe(values: dict[str, Any]) -> dict[str, Any]:
     """Metrics for JSON: NaN and infinities (e.g. a tilt that never settles) become null."""
     return {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in values.items()}
+
+
+def case_contact_forces(case: Case, traj: Trajectory) -> models.ContactForces:
+    """The ground's forces on the wheels at every output sample (:func:`models.wheel_contact_forces`).
+
+    Open loop: the case's constant torques. Closed loop: the torques held at each sample
+    (``traj.extra["tau1"]``, ``["tau2"]``). The accelerations are the case model's own.
+    """
+    if "tau1" in traj.extra and "tau2" in traj.extra:
+        tau1, tau2 = traj.extra["tau1"], traj.extra["tau2"]
+    else:
+        tau1, tau2 = case.tau
+    return models.wheel_contact_forces(traj.states, traj.params, tau1, tau2, traj.model)
+
+
+def first_crossing(t: np.ndarray, values: np.ndarray) -> float | None:
+    """The first time ``values`` goes below zero, linear between samples; None if never.
+
+    A series already negative at ``t[0]`` crosses at ``t[0]``.
+    """
+    below = np.flatnonzero(values < 0)
+    if below.size == 0:
+        return None
+    k = int(below[0])
+    if k == 0:
+        return float(t[0])
+    v0, v1 = float(values[k - 1]), float(values[k])
+    return float(t[k - 1] + (t[k] - t[k - 1]) * v0 / (v0 - v1))
+
+
+def contact_summary(t: np.ndarray, cf: models.ContactForces) -> dict[str, Any]:
+    """Does the motion keep both wheels on the ground? (``summary.json``: ``cases.<id>.contact``)
+
+    Returns
+    -------
+    dict
+        ``min_N1``, ``min_N2`` [N] (normal forces, positive up); ``first_lift_time`` [s]: the
+        first time a normal force falls below zero (the model's no-lift assumption fails
+        there; None if never), and ``first_lift_wheel`` (1, 2 or None); ``max_friction_ratio``:
+        the largest ``|(F_x1 + F_x2, F_y)| / (N1 + N2)`` over the samples while both wheels
+        push, the least friction coefficient that keeps the motion from slipping there.
+    """
+    times = {1: first_crossing(t, cf.N1), 2: first_crossing(t, cf.N2)}
+    lifted = {w: v for w, v in times.items() if v is not None}
+    wheel = min(lifted, key=lifted.get) if lifted else None
+    total = cf.N1 + cf.N2
+    friction = np.hypot(cf.F_x1 + cf.F_x2, cf.F_y)
+    pushing = (cf.N1 > 0) & (cf.N2 > 0)
+    ratio = float(np.max(friction[pushing] / total[pushing])) if np.any(pushing) else float("nan")
+    return {
+        "min_N1": float(np.min(cf.N1)),
+        "min_N2": float(np.min(cf.N2)),
+        "first_lift_time": lifted[wheel] if wheel is not None else None,
+        "first_lift_wheel": wheel,
+        "max_friction_ratio": ratio,
+    }
 
 
 def energy_summary(kinetic: np.ndarray, potential: np.ndarray) -> dict[str, float]:
@@ -238,11 +308,7 @@ def summary_dict(result: ScenarioResult, paper_rows: list[dict[str, Any]]) -> di
         "title": s.title,
         "source": s.source,
         "passed": result.passed,
-        "integration": {
-            "method": s.settings.method, "rtol": s.settings.rtol, "atol": s.settings.atol,
-            "max_step": s.settings.max_step if np.isfinite(s.settings.max_step) else "inf",
-            "t_end": s.settings.t_end, "sample_dt": s.settings.sample_dt,
-        },
+        "integration": settings_dict(s.settings),
         "cases": {c.case_id: c.summary() for c in result.cases},
         "paper_comparison": paper_rows,
         "versions": versions(),

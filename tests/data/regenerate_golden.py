@@ -18,13 +18,15 @@ TOLERANCES = {
         "Initial energies are closed-form: rel 1e-12. CM's drift is physical (dE/dt = m_ch h sin(g) thdot^2 u), "
         "so it must reproduce: rel 1e-5 (it moves < 1e-7 when rtol/atol go from 1e-10 to 1e-11). MM's drift is "
         "integrator error only: it may not grow beyond 4x the golden value (nor beyond the scenario's 1e-8). "
-        "Final states after 100 s move ~1e-5 when the tolerances change tenfold: abs 1e-4 + rel 1e-6."
+        "Final states after 100 s move ~1e-5 when the tolerances change tenfold: abs 1e-4 + rel 1e-6. "
+        "Contact (min N [N], first lift time [s]) is read off the early samples (the lift is before 1 s): abs 1e-6."
     ),
     "initial_rel": 1e-12,
     "cm_drift_rel": 1e-5,
     "mm_drift_factor": 4.0,
     "final_abs": 1e-4,
     "final_rel": 1e-6,
+    "contact_abs": 1e-6,
 }
 
 
@@ -37,7 +39,8 @@ def main() -> None:
         "versions": summary["versions"],
         "tolerances": TOLERANCES,
         "cases": {
-            cid: {"model": c["model"], "energy": c["energy"], "final_state": c["final_state"]}
+            cid: {"model": c["model"], "energy": c["energy"], "final_state": c["final_state"],
+                  "contact": c["contact"]}
             for cid, c in summary["cases"].items()
         },
     }
