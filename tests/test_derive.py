@@ -568,3 +568,35 @@ def test_errata_name_existing_tests() -> None:
         assert any(n.startswith("tests/test_derive.py::") for n in nodes), e.id
         for field in (e.id, e.where, e.test, e.status):  # rendered verbatim in HTML (autoescape)
             assert not set(field) & set("<>&'\""), (e.id, field)
+
+
+# ---------------------------------------------------------------------------------------------
+# Ground contact: the paper's open-loop case (Sect. 2.4) lifts a wheel
+# ---------------------------------------------------------------------------------------------
+
+TABLE6 = np.array([0.0, 0.0, 0.0, np.pi / 2, 4.0, np.pi / 5, np.pi / 10])
+
+
+@pytest.mark.parametrize(("params", "lift"), [(RobotParams.eq14(), 0.5757), (RobotParams.table5(), 0.5918)],
+                         ids=["eq14", "table5"])
+def test_paper_open_loop_lifts_a_wheel(params: RobotParams, lift: float) -> None:
+    """Errata open-loop-wheel-lift: along the paper's MM free response (Table 6 start) the symbolic
+    Newton-Euler normal force on wheel 1 (left, inside the turn) falls below zero at t ~ 0.58 s,
+    while wheel 2 stays loaded; CM's (non-physical) accelerations keep both wheels loaded over
+    the same span."""
+    from twbr_cli.runner import first_crossing
+    from twbr_cli.simulate import IntegrationSettings, simulate_open_loop
+
+    settings = IntegrationSettings(t_end=1.0, sample_dt=1e-3)
+    forces = derive.contact_forces_numeric()
+    for model, c in (("modified", 1.0), ("conventional", 0.0)):
+        traj = simulate_open_loop(model, params, TABLE6, settings)
+        x = traj.states
+        n = forces(x[3], x[4], x[5], x[6], 0.0 * x[3], 0.0 * x[3], c + 0.0 * x[3], params)
+        assert n["N2"].min() > 0
+        if model == "modified":
+            t_lift = first_crossing(traj.t, n["N1"])
+            assert t_lift == pytest.approx(lift, abs=1e-3)
+            assert n["N1"][traj.t < t_lift - 0.01].min() > 0
+        else:
+            assert n["N1"].min() > 0

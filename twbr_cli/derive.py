@@ -36,7 +36,9 @@ scratch and compares them with it.
 Public functions: :func:`derive_kane`, :func:`derive_lagrange` (``-> (M, f)``),
 :func:`equations` (cached, MM or CM), :func:`appendix2_coefficients` /
 :func:`appendix2_numeric` (eq. 30 and the zero dynamics), :func:`energy_rate_identity`,
-:func:`check_models` and :func:`render_equations` (``twbr derive``).
+:func:`contact_forces` / :func:`contact_forces_numeric` (the ground's forces on the wheels,
+Newton-Euler; in process memory only, ~8 s), :func:`check_models` and :func:`render_equations`
+(``twbr derive``).
 
 This module needs sympy (the ``derive`` extra: ``pip install twbr[derive]``); the rest of
 twbr does not import it.

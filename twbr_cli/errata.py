@@ -162,6 +162,24 @@ ERRATA: tuple[Erratum, ...] = (
         consequence="A typo in the unit only; the value 9.81 is used.",
         test="tests/test_derive.py::test_table5_g_unit",
     ),
+    Erratum(
+        id="open-loop-wheel-lift",
+        where="Sect. 2.4, Figs. 4-6: the 100 s free response from Table 6",
+        paper="The free response of MM (and CM) over 100 s from u0 = 4 m/s, thetadot0 = pi/5 rad/s, "
+        "gamma0 = pi/2, presented as the robot's motion; the model keeps both wheels on the ground "
+        "(eq. 8) and the paper does not check that the ground can hold them there.",
+        derived="Newton-Euler on the chassis and both wheels along the MM motion (derive.contact_forces, "
+        "whose other three equations are MM's equations of motion) gives a negative normal force on "
+        "wheel 1 (left, inside the turn) from t = 0.576 s (eq. 14 wheels; 0.592 s with Table 5 I_1w), "
+        "down to -12.6 N (-10.0 N), as the chassis swings through the bottom; wheel 2 stays loaded.",
+        consequence="A real robot would lift its inner wheel within the first 0.6 s: the rest of the MM "
+        "trajectory (the paths of Fig. 4, the responses of Fig. 5) is what the equations give, not what "
+        "the robot would do. Holding it without slip would also need a friction coefficient above 1.18. "
+        "CM's accelerations keep both wheels loaded (min N1 = 1.04 N), but CM is not a physical system. "
+        "Each twbr report shows the normal forces and the first lift.",
+        test="tests/test_derive.py::test_paper_open_loop_lifts_a_wheel; "
+            "tests/test_runner.py::test_paper_regression",
+    ),
 )
 
 
