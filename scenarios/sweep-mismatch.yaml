@@ -25,4 +25,6 @@ report:
     - {x: error_size, bins: 12}
   heatmaps:
     - {x: rel.params.h, y: rel.params.m_ch, value: balanced, bins: 12}
+    - {x: rel.params.h, y: error_size, value: outcome, bins: 12}
+    - {x: rel.params.h, y: error_size, value: final_abs_gamma, bins: 12}
     - {x: error_size, y: rel.params.r_w, value: final_abs_gamma, bins: 12}

@@ -24,7 +24,9 @@ success: balanced
 report:
   heatmaps:
     - {x: initial_state.gamma, y: initial_state.gamma_dot, value: balanced}
+    - {x: initial_state.gamma, y: initial_state.gamma_dot, value: outcome}
     - {x: initial_state.gamma, y: initial_state.gamma_dot, value: final_abs_gamma}
     - {x: initial_state.gamma, y: initial_state.gamma_dot, value: settle_time_gamma}
+    - {x: initial_state.gamma, y: initial_state.gamma_dot, value: max_abs_gamma}
   success:
     - {x: initial_state.gamma, bins: 100}

@@ -174,3 +174,64 @@ def test_bad_span_is_an_error() -> None:
 def test_batch_reports_every_closed_loop_metric() -> None:
     """The batch path's closed-loop metrics are exactly control.closed_loop_metrics' names."""
     assert set(batch.CLOSED_LOOP_METRICS) == set(control.METRIC_KEYS)
+
+
+def test_outcome_rules() -> None:
+    """classify_outcome: fell past horizontal or non-finite -> lost; then balanced; recovering; offset."""
+    tol = control.GAMMA_TOL
+    g1 = np.array([0.5 * tol, 0.05, 0.05, 0.05, 0.05, np.nan, 0.5 * tol])
+    g0 = np.array([0.1, 0.1, 0.051, 0.08, 0.01, 0.1, 0.1])
+    gmax = np.array([0.8, 0.8, 0.8, 0.8, 0.8, 0.8, 2.0])
+    names = [control.OUTCOMES[int(c)] for c in control.classify_outcome(g1, g0, gmax)]
+    assert names == ["balanced", "recovering", "offset", "recovering", "lost", "lost", "lost"]
+    assert control.classify_outcome(0.05, 0.05, 0.1) == 1.0  # a scalar in, a float out
+
+
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+def test_outcome_agrees_between_single_case_and_batch(backend: str) -> None:
+    """The same starts classified alike by control.closed_loop_metrics and the batch kernels.
+
+    Over 6 s: a small tilt is balanced; the paper's start (pi/4 at rest) is still converging
+    (it enters 0.01 rad at 11.2 s); (1.5 rad, 2 rad/s) swings past horizontal (max |gamma| 2.57 rad).
+    """
+    starts = ((0.05, 0.0), (np.pi / 4, 0.0), (1.5, 2.0))
+    x0s = np.array([[0, 0, 0, g, 0, 0, gd] for g, gd in starts]).T
+    cfg = control.ControllerConfig(model="MM", params=P)
+    res = batch.simulate_closed_loop_batch("MM", P, x0s, cfg, 6.0, backend=backend)
+    want = ["balanced", "recovering", "lost"]
+    assert [control.OUTCOMES[int(c)] for c in res.metrics["outcome"]] == want
+    for i in range(len(starts)):
+        settings = IntegrationSettings(t_end=6.0, sample_dt=0.01)
+        tr = control.simulate_closed_loop("MM", P, x0s[:, i], cfg, settings)
+        m = control.closed_loop_metrics(tr, cfg)
+        assert control.OUTCOMES[int(m["outcome"])] == want[i]
+        assert res.metrics["prior_abs_gamma"][i] == pytest.approx(m["prior_abs_gamma"], rel=1e-8, abs=1e-12)
+        # max over every control sample (batch) vs over the 10 ms output samples (single case)
+        assert m["max_abs_gamma"] - 1e-12 <= res.metrics["max_abs_gamma"][i] <= 1.01 * m["max_abs_gamma"]
+
+
+def test_small_h_mismatch_settles_at_the_chattering_offset() -> None:
+    """Plant h 1 % above the controller's: |gamma| settles near 0.016 rad with sgn (outcome offset),
+    not a divergence; with a boundary layer the same mismatch balances (offset ~1e-5 rad)."""
+    plant = P.replace(h=P.h * 1.01)
+    x0 = np.array([0, 0, 0, np.pi / 4, 0, 0, 0.0])
+    sgn = control.ControllerConfig(model="MM", params=P)
+    res = batch.simulate_closed_loop_batch("MM", plant, x0, sgn, 25.0)
+    assert control.OUTCOMES[int(res.metrics["outcome"][0])] == "offset"
+    assert 0.012 < res.metrics["final_abs_gamma"][0] < 0.02
+    smooth = batch.simulate_closed_loop_batch("MM", plant, x0, sgn.replace(boundary_layer=0.05), 25.0)
+    assert smooth.metrics["final_abs_gamma"][0] < 1e-3
+    assert control.OUTCOMES[int(smooth.metrics["outcome"][0])] == "balanced"
+
+
+def test_diverged_cases_raise_no_warning() -> None:
+    """Non-finite cases count as failed; their metrics warn nothing (warnings are errors here)."""
+    x0 = np.zeros((7, 2))
+    x0[3] = [0.1, 1.5]
+    x0[6] = [0.0, -4.0]
+    cfg = control.ControllerConfig(model="MM", params=P)
+    final = np.full((7, 2), np.nan)
+    final[:, 0] = 0.0
+    m = batch._final_state_metrics(x0, final, cfg, 1.0, 2)
+    assert np.isnan(m["turn_centre_x"][1])
+    assert control.classify_outcome(np.nan, np.nan, np.nan) == 0.0

@@ -312,3 +312,44 @@ def test_bad_workers_or_scheduler_exit_2_and_write_nothing(folder: Path) -> None
     result = CliRunner().invoke(app, ["sweep", str(spec), "--out", str(out), "--workers", "0"])
     assert result.exit_code == 2 and "--workers must be at least 1" in result.output
     assert not any(out.iterdir())
+
+
+def test_colour_scale_is_log_for_values_spanning_decades() -> None:
+    from twbr_cli.sweep_report import colour_scale
+
+    assert colour_scale(np.array([1e-5, 1e-3, 400.0, np.nan]))[0] == "log"
+    assert colour_scale(np.array([0.5, 2.0, 30.0]))[0] == "linear"  # under two decades
+    assert colour_scale(np.array([0.0, 1e-5, 400.0]))[0] == "linear"  # not all positive
+
+
+def test_heatmaps_say_their_scale_and_mark_non_finite_cells() -> None:
+    from twbr_cli.sweep_report import heatmap
+
+    table = {"a": np.repeat([0.0, 1.0, 2.0], 3), "b": np.tile([0.0, 1.0, 2.0], 3),
+             "final_abs_gamma": np.array([1e-5, 1e-4, 1e-3, 1e-2, 0.1, 1, 10, 400, np.nan]),
+             "outcome": np.array([3, 3, 3, 2, 2, 1, 0, 0, 0.0])}
+    notes: list[str] = []
+    fig = heatmap(table, "a", "b", "final_abs_gamma", bins=10_000, notes=notes)
+    assert "Log colour scale" in notes[0] and "7.6 decades" in notes[0]
+    legend = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert legend == ["no finite value (the state left the numbers): 1 samples"]
+    fig = heatmap(table, "a", "b", "outcome", bins=10_000)
+    legend = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert legend == ["balanced (3)", "recovering (2)", "offset (1)", "lost (3)"]
+
+
+def test_closed_loop_report_counts_outcomes(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    base = _closed_loop_base()
+    monkeypatch.setattr(sweep, "_load_base", lambda path, case: (base, "closed"))
+    maps = [f"    - {{x: initial_state.gamma, y: controller.params.m_ch, value: {v}}}\n"
+            for v in ("outcome", "balanced")]
+    text = CLOSED + "report:\n  heatmaps:\n" + "".join(maps)
+    spec = sweep.load_sweep(write(folder, "cl.yaml", text))
+    sweep.run_sweep(spec, folder / "out", workers=1, progress=False)
+    rows = read_csv(folder / "out" / "cl" / "results.csv")
+    counts = {name: sum(float(r["outcome"]) == i for r in rows) for i, name in enumerate(control.OUTCOMES)}
+    html = (folder / "out" / "cl" / "index.html").read_text()
+    assert "How the runs ended" in html and html.count("data:image/png;base64,") == 2
+    for name, n in counts.items():
+        assert f'<code>{name}</code></td><td class="num">{n}</td>' in html
+    assert "Red means only that |gamma| is not yet inside 0.01 rad" in html

@@ -243,16 +243,17 @@ def control_batch(X, Z, Pc, Cc, G, thd_ref, g_ref, phi, limit):
 
 
 #: Rows of the metric array closed_loop returns (batch.KERNEL_METRICS order).
-N_CL_METRICS = 10
+N_CL_METRICS = 12
 
 
 @njit(cache=True)
 def closed_loop(X0, P, C, Pc, Cc, G, thd_ref, g_ref, phi, limit, dts, t_end, substeps,
-                balance_tol, track_from):
+                balance_tol, track_from, window):
     """Digital closed loop of every case: control at each sample, ``substeps`` RK4 steps between.
 
-    Returns the final states ``(7, N)`` and the metrics ``(10, N)`` in the order of
-    ``batch.KERNEL_METRICS``, measured at every control sample.
+    Returns the final states ``(7, N)`` and the metrics ``(12, N)`` in the order of
+    ``batch.KERNEL_METRICS``, measured at every control sample; ``|gamma|`` is also kept at the
+    sample ``window`` seconds before the end (``control.prior_index``).
     """
     N = X0.shape[1]
     final = np.empty((7, N))
@@ -280,6 +281,9 @@ def closed_loop(X0, P, C, Pc, Cc, G, thd_ref, g_ref, phi, limit, dts, t_end, sub
         resid = 0.0
         head = 0.0
         th0 = th
+        gmax = 0.0
+        j_prior = max(n - int(round(window / dt)), 0)
+        g_prior = 0.0
         ok = True
         for j in range(n + 1):
             t = j * dt
@@ -303,6 +307,9 @@ def closed_loop(X0, P, C, Pc, Cc, G, thd_ref, g_ref, phi, limit, dts, t_end, sub
                 n_err += 1
             resid = max(resid, abs(_energy(g, u, thd, gd, cst) - E0 - w))
             head = max(head, abs(th - (th0 + thd_ref[k] * t)))
+            gmax = max(gmax, abs(g))
+            if j == j_prior:
+                g_prior = abs(g)
             if j == n:
                 break
             xi, xi_d, u_d, th_d = xi + dt * u, xi_d + dt * u_d, u_d + dt * udot_d, th_d + dt * thd_ref[k]
@@ -332,4 +339,6 @@ def closed_loop(X0, P, C, Pc, Cc, G, thd_ref, g_ref, phi, limit, dts, t_end, sub
         M[7, k] = resid
         M[8, k] = 1.0 if abs(g) < balance_tol else 0.0
         M[9, k] = head
+        M[10, k] = gmax
+        M[11, k] = g_prior
     return final, M

@@ -63,12 +63,14 @@ OPEN_LOOP_METRICS: tuple[str, ...] = ("energy_initial", "energy_max_abs_drift", 
 KERNEL_METRICS: tuple[str, ...] = (
     "final_abs_gamma", "settle_time_gamma", "max_abs_theta_dot_error", "rms_theta_dot_error",
     "peak_abs_tau1", "peak_abs_tau2", "torque_total_variation_per_s", "work_energy_residual",
-    "balanced", "max_abs_heading_error",
+    "balanced", "max_abs_heading_error", "max_abs_gamma", "prior_abs_gamma",
 )
 #: Metrics of a closed-loop batch run, one value per case: the names (and meaning) of
-#: ``control.closed_loop_metrics``; the last five come from the final state.
+#: ``control.closed_loop_metrics``; five come from the final state, and ``outcome`` from
+#: ``control.classify_outcome`` (the same function as the single-case path).
 CLOSED_LOOP_METRICS: tuple[str, ...] = KERNEL_METRICS + (
     "final_abs_heading_error", "final_abs_theta_dot_error", "turn_centre_x", "turn_centre_y", "turn_radius",
+    "outcome",
 )
 
 
@@ -353,10 +355,14 @@ def simulate_closed_loop_batch(
             _per_case(config.theta_dot_d, N, 0.0), _per_case(config.gamma_d, N, 0.0),
             _per_case(config.boundary_layer, N, 0.0), _per_case(config.torque_limit, N, math.inf),
             np.full(N, dt), float(t_end), int(substeps),
-            BALANCE_TOL, TRACK_FROM,
+            BALANCE_TOL, TRACK_FROM, _outcome_window(),
         )
     metrics = {name: M[i] for i, name in enumerate(KERNEL_METRICS)}
     metrics.update(_final_state_metrics(x0, final, config, float(t_end), N))
+    from .control import classify_outcome
+
+    metrics["outcome"] = classify_outcome(metrics["final_abs_gamma"], metrics["prior_abs_gamma"],
+                                          metrics["max_abs_gamma"])
     finite = np.all(np.isfinite(final), axis=0)
     return BatchResult(final, metrics, float(t_end), dt, int(substeps), backend, finite)
 
@@ -366,7 +372,8 @@ def _final_state_metrics(x0: np.ndarray, final: np.ndarray, config: Any, t_end: 
     from . import control
 
     thd_ref = _per_case(config.theta_dot_d, N, 0.0)
-    centre = control.turn_centre(final)
+    with np.errstate(invalid="ignore"):  # diverged cases have non-finite states: NaN, already counted
+        centre = control.turn_centre(final)
     return {
         "final_abs_heading_error": np.abs(final[Idx.theta] - (x0[Idx.theta] + thd_ref * t_end)),
         "final_abs_theta_dot_error": np.abs(final[Idx.theta_dot] - thd_ref),
@@ -374,6 +381,12 @@ def _final_state_metrics(x0: np.ndarray, final: np.ndarray, config: Any, t_end: 
         "turn_centre_y": centre[1],
         "turn_radius": np.hypot(centre[0] - final[Idx.x], centre[1] - final[Idx.y]),
     }
+
+
+def _outcome_window() -> float:
+    from .control import OUTCOME_WINDOW
+
+    return float(OUTCOME_WINDOW)
 
 
 def _closed_loop_numpy(c, plant_params, x0, config, dt, n, substeps):
@@ -397,6 +410,9 @@ def _closed_loop_numpy(c, plant_params, x0, config, dt, n, substeps):
     resid = np.zeros(N)
     head = np.zeros(N)
     th0 = x[Idx.theta].copy()
+    gmax = np.zeros(N)
+    j_prior = max(n - int(round(_outcome_window() / dt)), 0)
+    g_prior = np.zeros(N)
     alive = np.ones(N, bool)
     with np.errstate(all="ignore"):
         for j in range(n + 1):
@@ -418,6 +434,9 @@ def _closed_loop_numpy(c, plant_params, x0, config, dt, n, substeps):
                 n_err += 1
             resid = np.fmax(resid, np.abs(models.total_energy(x, plant_params) - e0 - w))
             head = np.fmax(head, np.abs(x[Idx.theta] - (th0 + thd_ref * t)))
+            gmax = np.fmax(gmax, np.abs(x[Idx.gamma]))
+            if j == j_prior:
+                g_prior = np.abs(x[Idx.gamma])
             if j == n:
                 break
             z = control.advance_controller_state(x, z, out.udot_d, config)
@@ -431,7 +450,7 @@ def _closed_loop_numpy(c, plant_params, x0, config, dt, n, substeps):
         np.sqrt(err_sq / n_err) if n_err else np.full(N, np.nan),
         peak1, peak2, tv / (n * dt), resid,
         (np.abs(g) < BALANCE_TOL).astype(float),
-        head,
+        head, gmax, g_prior,
     ])
     M[:, ~alive] = np.nan
     M[8, ~alive] = 0.0

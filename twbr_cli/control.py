@@ -555,13 +555,56 @@ def simulate_closed_loop(
 GAMMA_TOL = 0.01
 #: Time [s] after which the yaw-rate tracking error is measured.
 TRACKING_FROM = 5.0
+#: Window [s] at the end of a run over which :func:`classify_outcome` judges convergence.
+OUTCOME_WINDOW = 1.0
+#: Outcome of a run, by code (the metric ``outcome`` holds the index): see :func:`classify_outcome`.
+OUTCOMES: tuple[str, ...] = ("lost", "offset", "recovering", "balanced")
+#: Relative change of |gamma| over the last :data:`OUTCOME_WINDOW` below which it is "held".
+OUTCOME_HELD = 0.1
 
 METRIC_KEYS: tuple[str, ...] = (
     "final_abs_gamma", "settle_time_gamma", "max_abs_theta_dot_error", "rms_theta_dot_error",
     "peak_abs_tau1", "peak_abs_tau2", "torque_total_variation_per_s", "work_energy_residual", "balanced",
     "max_abs_heading_error", "final_abs_heading_error", "final_abs_theta_dot_error",
     "turn_centre_x", "turn_centre_y", "turn_radius",
+    "max_abs_gamma", "prior_abs_gamma", "outcome",
 )
+
+
+def classify_outcome(final_abs_gamma: Any, prior_abs_gamma: Any, max_abs_gamma: Any) -> np.ndarray:
+    """What a run did with its tilt, as a code into :data:`OUTCOMES` (float array, or a float).
+
+    Rules, in order (``g1 = |gamma(t_end)|``, ``g0 = |gamma(t_end - OUTCOME_WINDOW)|``,
+    ``gmax = max |gamma|`` over the run):
+
+    - ``0 lost``: a non-finite value (the state left the numbers), or ``gmax >= pi/2`` (the
+      chassis fell past horizontal: a real one hits the floor, whatever the simulation does
+      next);
+    - ``3 balanced``: ``g1 < GAMMA_TOL`` (the ``balanced`` metric);
+    - ``0 lost``: ``g1 > (1 + OUTCOME_HELD) g0`` (|gamma| growing at the end: diverging);
+    - ``2 recovering``: ``g1 < (1 - OUTCOME_HELD) g0``: |gamma| still falling by more than 10 %
+      per second at the end (on the sliding surface ``s2 = 0`` it falls as ``exp(-c2 t)``, 33 %
+      per second for ``c2 = 0.4``), so the run is converging but slower than its span;
+    - ``1 offset``: otherwise: |gamma| held (within 10 % over the last second) outside
+      ``GAMMA_TOL``: the loop settled at a tilt offset.
+    """
+    g1 = np.asarray(final_abs_gamma, dtype=float)
+    g0 = np.asarray(prior_abs_gamma, dtype=float)
+    gmax = np.asarray(max_abs_gamma, dtype=float)
+    with np.errstate(invalid="ignore"):
+        finite = np.isfinite(g1) & np.isfinite(g0) & np.isfinite(gmax)
+        fell = ~finite | (gmax >= math.pi / 2)
+        code = np.where(g1 < (1.0 - OUTCOME_HELD) * g0, 2.0, 1.0)
+        code = np.where(g1 > (1.0 + OUTCOME_HELD) * g0, 0.0, code)
+        code = np.where(g1 < GAMMA_TOL, 3.0, code)
+    out = np.where(fell, 0.0, code)
+    return out if out.ndim else float(out)
+
+
+def prior_index(t: np.ndarray) -> int:
+    """Index of the sample ``OUTCOME_WINDOW`` before the end (the first sample if the run is shorter)."""
+    target = t[-1] - OUTCOME_WINDOW
+    return int(min(np.searchsorted(t, target - 1e-9), t.size - 1)) if target > t[0] else 0
 
 
 def turn_centre(state: np.ndarray) -> np.ndarray:
@@ -605,7 +648,10 @@ def closed_loop_metrics(traj: Trajectory, config: ControllerConfig) -> dict[str,
         (``|gamma(t_end)| < GAMMA_TOL``). Beyond the issue's list, for the path: the heading
         error ``theta - theta_d`` with ``theta_d = theta(0) + thetadot_d t`` (max over the run
         and final) [rad], the final ``|thetadot - thetadot_d|`` [rad/s], and the centre and
-        radius of the circle the robot traces at the end (:func:`turn_centre`) [m].
+        radius of the circle the robot traces at the end (:func:`turn_centre`) [m]. For the
+        outcome: ``max_abs_gamma`` (over the run) and ``prior_abs_gamma``
+        (``|gamma(t_end - OUTCOME_WINDOW)|``) [rad], and ``outcome``, a code into
+        :data:`OUTCOMES` (:func:`classify_outcome`).
     """
     t = traj.t
     gamma = traj.states[Idx.gamma]
@@ -620,7 +666,10 @@ def closed_loop_metrics(traj: Trajectory, config: ControllerConfig) -> dict[str,
         tv = float(np.sum(np.abs(np.diff(ex["tau1"]))) + np.sum(np.abs(np.diff(ex["tau2"]))))
         peak1, peak2 = float(np.max(np.abs(ex["tau1"]))), float(np.max(np.abs(ex["tau2"])))
     heading_error = traj.states[Idx.theta] - (traj.states[Idx.theta, 0] + config.theta_dot_d * (t - t[0]))
-    centre = turn_centre(traj.states[:, -1])
+    with np.errstate(invalid="ignore"):  # a non-finite final state has no centre: NaN
+        centre = turn_centre(traj.states[:, -1])
+    prior = float(abs(gamma[prior_index(t)]))
+    max_gamma = float(np.max(np.abs(gamma)))
     return {
         "final_abs_gamma": float(abs(gamma[-1])),
         "settle_time_gamma": settle_time(t, gamma, GAMMA_TOL),
@@ -637,4 +686,7 @@ def closed_loop_metrics(traj: Trajectory, config: ControllerConfig) -> dict[str,
         "turn_centre_x": float(centre[0]),
         "turn_centre_y": float(centre[1]),
         "turn_radius": float(np.hypot(*(centre - traj.states[:2, -1]))),
+        "max_abs_gamma": max_gamma,
+        "prior_abs_gamma": prior,
+        "outcome": classify_outcome(abs(gamma[-1]), prior, max_gamma),
     }

@@ -750,7 +750,10 @@ def run_chunk(chunk: Chunk) -> dict[str, np.ndarray]:
                 else:
                     rows.append(_closed_loop_metrics_single(case, t_end, label))
             except (SimulationError, ValueError) as err:
-                rows.append({"error": str(err)})  # type: ignore[dict-item]
+                row: dict = {"error": str(err)}
+                if base.kind == "closed_loop":  # as the batch path: a diverged case is lost, not balanced
+                    row.update(balanced=0.0, outcome=0.0)
+                rows.append(row)
         keys = sorted({k for r in rows for k in r if k != "error"})
         out = {k: np.array([r.get(k, math.nan) for r in rows], float) for k in keys}
         out["failed"] = np.array([1.0 if "error" in r else 0.0 for r in rows])

@@ -46,12 +46,49 @@ def _bin(v: np.ndarray, edges: np.ndarray) -> np.ndarray:
     return np.clip(np.searchsorted(edges, v, side="right") - 1, 0, edges.size - 2)
 
 
+#: Colours of the outcome codes (control.OUTCOMES order: lost, offset, recovering, balanced).
+OUTCOME_COLOURS: tuple[str, ...] = ("#d73027", "#fdae61", "#a6d96a", "#1a9850")
+#: Colour of a cell whose samples have no finite value of the metric.
+NONFINITE_COLOUR = "#3b3b3b"
+#: What a non-finite value of a metric means (legend text).
+NONFINITE_MEANING = {"settle_time_gamma": "never settled within the run (NaN)"}
+#: A positive metric whose finite values span more decades than this is drawn on a log scale.
+LOG_DECADES = 2.0
+
+
+def colour_scale(values: np.ndarray) -> tuple[str, float, float]:
+    """``("log" | "linear", vmin, vmax)`` for a heat map of ``values`` (finite ones count).
+
+    Log when every finite value is positive and they span more than :data:`LOG_DECADES`
+    decades (e.g. a final tilt from 1e-5 rad to 400 rad), so that one outlier does not flatten
+    the map into one colour.
+    """
+    f = values[np.isfinite(values)]
+    if f.size == 0:
+        return "linear", 0.0, 1.0
+    lo, hi = float(f.min()), float(f.max())
+    if lo > 0 and math.log10(hi / lo) > LOG_DECADES:
+        return "log", lo, hi
+    return "linear", lo, hi
+
+
 def heatmap(table: dict[str, np.ndarray], x: str, y: str, value: str, bins: int = 25,
-            mark: tuple[float, float] | None = None) -> Figure:
+            mark: tuple[float, float] | None = None, notes: list[str] | None = None,
+            t_end: float | None = None) -> Figure:
     """Mean of ``value`` over cells of ``(x, y)``; a grid sweep gets one cell per grid point.
 
-    ``mark``: the base case's ``(x, y)``, drawn as a cross (e.g. the paper's own start).
+    ``value == "outcome"``: the most common outcome of each cell, one colour per
+    ``control.OUTCOMES`` entry (legend with counts). Boolean metrics: the fraction true, red
+    to green. Other metrics: the mean of the finite values, on a log colour scale when
+    :func:`colour_scale` says so; cells whose samples have no finite value are drawn in
+    :data:`NONFINITE_COLOUR` (legend). ``mark``: the base case's ``(x, y)``, drawn as a cross.
+    ``notes``: receives a sentence on the scale used, for the caption.
     """
+    from matplotlib.colors import BoundaryNorm, ListedColormap, LogNorm
+    from matplotlib.patches import Patch
+
+    from .control import OUTCOMES
+
     labels: dict[str, list[str]] = {}
 
     def axis(k: str) -> np.ndarray:
@@ -67,29 +104,68 @@ def heatmap(table: dict[str, np.ndarray], x: str, y: str, value: str, bins: int 
     _, ey = _edges(yv, bins)
     ix, iy = _bin(xv, ex), _bin(yv, ey)
     ok = np.isfinite(zv)
-    total = np.zeros((ey.size - 1, ex.size - 1))
-    count = np.zeros_like(total)
+    shape = (ey.size - 1, ex.size - 1)
+    total = np.zeros(shape)
+    count = np.zeros(shape)
+    samples = np.zeros(shape)
     np.add.at(total, (iy[ok], ix[ok]), zv[ok])
     np.add.at(count, (iy[ok], ix[ok]), 1.0)
+    np.add.at(samples, (iy, ix), 1.0)
     with np.errstate(invalid="ignore"):
         mean = total / count
     fig = Figure(figsize=(6.4, 5.0), layout="constrained")
     ax = fig.add_subplot()
+    handles = []
     boolean = set(np.unique(zv[ok])).issubset({0.0, 1.0})
-    mesh = ax.pcolormesh(ex, ey, np.ma.masked_invalid(mean), cmap="RdYlGn" if boolean else "viridis",
-                         vmin=0 if boolean else None, vmax=1 if boolean else None, shading="flat")
-    fig.colorbar(mesh, ax=ax, label=(f"fraction {value}" if boolean else f"mean {value}"))
+    when = f" at t_end = {t_end:g} s" if t_end is not None else ""
+    if value == "outcome":
+        votes = np.zeros((len(OUTCOMES),) + shape)
+        for code in range(len(OUTCOMES)):
+            sel = ok & (zv == code)
+            np.add.at(votes[code], (iy[sel], ix[sel]), 1.0)
+        mode = np.where(votes.sum(axis=0) > 0, np.argmax(votes, axis=0), np.nan)
+        cmap = ListedColormap(list(OUTCOME_COLOURS))
+        norm = BoundaryNorm(np.arange(len(OUTCOMES) + 1) - 0.5, cmap.N)
+        ax.pcolormesh(ex, ey, np.ma.masked_invalid(mode), cmap=cmap, norm=norm, shading="flat")
+        handles = [Patch(color=c, label=f"{name} ({int(np.sum(zv == i))})")
+                   for i, (name, c) in enumerate(zip(OUTCOMES, OUTCOME_COLOURS))][::-1]
+        if notes is not None and bins < 10_000 and np.any(votes.sum(axis=0) > 1):
+            notes.append("Each cell shows the most common outcome of its samples.")
+    elif boolean:
+        mesh = ax.pcolormesh(ex, ey, np.ma.masked_invalid(mean), cmap="RdYlGn", vmin=0, vmax=1,
+                             shading="flat")
+        fig.colorbar(mesh, ax=ax, label=f"fraction {value}{when}")
+        if notes is not None and value == "balanced":
+            notes.append(f"Green: |gamma| < 0.01 rad{when}. Red means only that |gamma| is not yet inside "
+                         "0.01 rad at the end of the run: it includes runs still converging, runs "
+                         "settled at a small offset and runs that fell; the outcome map tells them apart.")
+    else:
+        kind, lo, hi = colour_scale(mean)
+        norm = LogNorm(lo, hi) if kind == "log" else None
+        mesh = ax.pcolormesh(ex, ey, np.ma.masked_invalid(mean), cmap="viridis", norm=norm, shading="flat")
+        fig.colorbar(mesh, ax=ax, label=f"mean {value}" + (" (log scale)" if kind == "log" else ""))
+        if notes is not None and kind == "log":
+            notes.append(f"Log colour scale: the finite values of {value} span {lo:.2g} .. {hi:.2g} "
+                         f"({math.log10(hi / lo):.1f} decades).")
+    empty = (samples > 0) & (count == 0)
+    if np.any(empty):
+        ax.pcolormesh(ex, ey, np.ma.masked_where(~empty, np.ones(shape)),
+                      cmap=ListedColormap([NONFINITE_COLOUR]), vmin=0, vmax=1, shading="flat")
+        meaning = NONFINITE_MEANING.get(value, "no finite value (the state left the numbers)")
+        handles.append(Patch(color=NONFINITE_COLOUR, label=f"{meaning}: {int(np.sum(~ok))} samples"))
     if mark is not None and x not in labels and y not in labels:
-        ax.plot([mark[0]], [mark[1]], marker="x", color="black", markersize=10, mew=2, ls="none",
-                label="base case")
-        ax.legend(loc="upper right", frameon=True)
+        (h,) = ax.plot([mark[0]], [mark[1]], marker="x", color="black", markersize=10, mew=2, ls="none",
+                       label="base case")
+        handles.append(h)
+    if handles:
+        ax.legend(handles=handles, loc="upper right", frameon=True, fontsize="small", framealpha=0.9)
     if x in labels:
         ax.set_xticks(range(len(labels[x])), labels[x])
     if y in labels:
         ax.set_yticks(range(len(labels[y])), labels[y])
     ax.set_xlabel(x)
     ax.set_ylabel(y)
-    ax.set_title(f"{value} over {x} and {y}")
+    ax.set_title(f"{value}{when}\nover {x} and {y}", fontsize="medium")
     return fig
 
 
@@ -125,6 +201,12 @@ def success_curve(
         ax.legend(frameon=False)
         rows = [{"x": f"{edges[i]:.4g} .. {edges[i + 1]:.4g}", "n": int(n[i]),
                  "rate": float(rate[i]) if n[i] else math.nan} for i in range(centres.size)]
+        if "outcome" in table:  # how the samples of each bin ended, not only whether they passed
+            from .control import OUTCOMES
+
+            oc = np.asarray(table["outcome"], float)
+            for i, r in enumerate(rows):
+                r["outcomes"] = [int(np.sum((idx == i) & (oc == c))) for c in range(len(OUTCOMES))]
     ax.set_ylim(-0.03, 1.03)
     ax.set_xlabel(x)
     ax.set_ylabel("success rate")
@@ -176,18 +258,25 @@ def render_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepRe
     """The sweep's ``index.html``."""
     from . import __version__
 
+    from .control import GAMMA_TOL, OUTCOME_HELD, OUTCOME_WINDOW, OUTCOMES
+
+    t_end = spec.simulation.t_end or spec.base.settings.t_end
     figures: list[dict[str, Any]] = []
     for h in spec.report.get("heatmaps", []):
         # a grid sweep: one cell per grid point unless bins are given
+        notes: list[str] = []
         fig = heatmap(table, h["x"], h["y"], h["value"], h.get("bins", 10_000 if spec.grid_shape else 25),
-                      mark=_base_point(spec, h["x"], h["y"]))
-        figures.append({"title": f"{h['value']} over {h['x']} and {h['y']}", "src": embed(fig), "rows": None})
+                      mark=_base_point(spec, h["x"], h["y"]), notes=notes,
+                      t_end=t_end if spec.base.kind == "closed_loop" else None)
+        figures.append({"title": f"{h['value']} over {h['x']} and {h['y']}", "src": embed(fig), "rows": None,
+                        "notes": " ".join(notes)})
     for s in spec.report.get("success", []):
         fig, rows = success_curve(table, s["x"], s.get("bins", 10))
-        figures.append({"title": f"success rate against {s['x']}", "src": embed(fig), "rows": rows})
+        figures.append({"title": f"success rate against {s['x']}", "src": embed(fig), "rows": rows,
+                        "notes": ""})
     for c in spec.report.get("curves", []):
         fig = curve(table, c["x"], c["y"], c.get("group"), bool(c.get("logx")), bool(c.get("logy")))
-        figures.append({"title": f"{c['y']} against {c['x']}", "src": embed(fig), "rows": None})
+        figures.append({"title": f"{c['y']} against {c['x']}", "src": embed(fig), "rows": None, "notes": ""})
     metric, below = spec.success
     criterion = f"{metric} < {below:g}" if below is not None else f"{metric} is true"
     metric_cols = [k for k in table if k not in spec.samples and k not in ("sample",)]
@@ -206,10 +295,28 @@ def render_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepRe
             inputs.append({"name": k, "desc": desc})
         else:
             inputs.append({"name": k, "desc": ", ".join(sorted(set(v.tolist())))})
+    outcomes = None
+    if "outcome" in table:
+        oc = np.asarray(table["outcome"], float)
+        outcomes = {"t_end": t_end, "tol": GAMMA_TOL, "window": OUTCOME_WINDOW, "held": 100 * OUTCOME_HELD,
+                    "rows": [{"name": name, "n": int(np.sum(oc == i)), "colour": OUTCOME_COLOURS[i]}
+                             for i, name in reversed(list(enumerate(OUTCOMES)))],
+                    "k3": float(spec.base.controller.gains.k3), "c2": float(spec.base.controller.gains.c2),
+                    "fell_back": int(np.sum((oc == 0) & (np.asarray(table.get("balanced", oc * 0)) == 1.0)))}
+        if "max_abs_gamma" in table:  # split "lost": fell past horizontal and came back, or not
+            g1 = np.asarray(table["final_abs_gamma"], float)
+            g0 = np.asarray(table["prior_abs_gamma"], float)
+            gmax = np.asarray(table["max_abs_gamma"], float)
+            with np.errstate(invalid="ignore"):
+                settling = (g1 < GAMMA_TOL) | (g1 < (1 - OUTCOME_HELD) * g0)
+                came_back = (oc == 0) & (gmax >= math.pi / 2) & settling
+                outcomes["lost_split"] = {"nonfinite": int(np.sum((oc == 0) & ~np.isfinite(g1))),
+                                          "came_back": int(np.sum(came_back)),
+                                          "other": int(np.sum((oc == 0) & np.isfinite(g1) & ~came_back))}
     template = _env.get_template("sweep.html")
     return template.render(
         spec=spec, result=result, figures=figures, criterion=criterion, stats=stats, inputs=inputs,
-        sweep_text=spec.text, version=__version__,
+        sweep_text=spec.text, version=__version__, outcomes=outcomes, outcome_names=OUTCOMES,
         rate=(result.n_passed / spec.n_samples if spec.n_samples else 0),
         grid=" x ".join(str(s) for s in spec.grid_shape) if spec.grid_shape else None,
         html=html,
