@@ -101,6 +101,15 @@ def test_bad_closed_loop_input_names_key_and_line(tmp_path: Path, old: str, new:
     assert any(message in line for line in info.value.problems), info.value.problems
 
 
+def test_a_shared_section_problem_is_one_line(tmp_path: Path) -> None:
+    """The top-level controller: serves every case; its problem is reported once, not per case."""
+    text = SCENARIO.replace("  theta_dot_d: 1\n", "  theta_dot_d: 1\n  params: {h: -1}\n")
+    with pytest.raises(InputError) as info:
+        load_scenario(write(tmp_path, text.replace("{mm_balanced}", "false")))
+    assert len(info.value.problems) == 1, info.value.problems
+    assert "9: controller.params.h: must be positive, got -1" in info.value.problems[0]
+
+
 def test_run_writes_closed_loop_report(tmp_path: Path) -> None:
     out = tmp_path / "out"
     res = CliRunner().invoke(app, ["run", str(write(tmp_path)), "--out", str(out)])

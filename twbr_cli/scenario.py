@@ -174,7 +174,11 @@ class _Problems:
     def add(self, node_or_line: _Node | int | None, path: str, message: str) -> None:
         line = node_or_line.line if isinstance(node_or_line, _Node) else node_or_line
         where = f"{self.source}:{line}" if line else self.source
-        self.lines.append(f"{where}: {path}: {message}" if path else f"{where}: {message}")
+        text = f"{where}: {path}: {message}" if path else f"{where}: {message}"
+        # A shared section (the top-level controller:) is parsed once per case that uses it;
+        # its problem is still one line.
+        if text not in self.lines:
+            self.lines.append(text)
 
     def raise_if_any(self) -> None:
         if self.lines:
