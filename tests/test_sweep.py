@@ -318,7 +318,7 @@ def test_colour_scale_is_log_for_values_spanning_decades() -> None:
     from twbr_cli.sweep_report import colour_scale
 
     assert colour_scale(np.array([1e-5, 1e-3, 400.0, np.nan]))[0] == "log"
-    assert colour_scale(np.array([0.5, 2.0, 30.0]))[0] == "linear"  # under two decades
+    assert colour_scale(np.array([0.05, 2.0, 10.0]))[0] == "linear"  # under three decades (a settle time)
     assert colour_scale(np.array([0.0, 1e-5, 400.0]))[0] == "linear"  # not all positive
 
 

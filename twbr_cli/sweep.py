@@ -32,6 +32,7 @@ Sweep file format (YAML; every key is checked, one line per problem with the fil
       heatmaps: [{x: KEY, y: KEY, value: METRIC}]
       success: [{x: KEY, bins: 10}]
       curves: [{x: KEY, y: METRIC, group: KEY, logx: true, logy: true}]
+      scatter: [{x: KEY, y: METRIC, logy: true}]   # one point per sample, coloured by outcome
 
 Keys that can vary (the scenario's own key names): ``model``; ``params.<symbol>`` (the
 plant); ``initial_state.<component>``; ``integration.<field>``; ``tau1``, ``tau2``; and for
@@ -583,11 +584,12 @@ def parse_sweep(text: str, source: str, folder: Path) -> SweepSpec:
             else:
                 success = (sm["metric"], thr)
 
-    report: dict[str, list[dict[str, Any]]] = {"heatmaps": [], "success": [], "curves": []}
+    report: dict[str, list[dict[str, Any]]] = {"heatmaps": [], "success": [], "curves": [], "scatter": []}
     rep = _mapping(top.get("report", {}), "report", problems, tuple(report))
     columns = set(samples)
-    needs = {"heatmaps": ("x", "y", "value"), "success": ("x",), "curves": ("x", "y")}
-    optional = {"heatmaps": ("bins",), "success": ("bins",), "curves": ("group", "logx", "logy")}
+    needs = {"heatmaps": ("x", "y", "value"), "success": ("x",), "curves": ("x", "y"), "scatter": ("x", "y")}
+    optional = {"heatmaps": ("bins",), "success": ("bins",), "curves": ("group", "logx", "logy"),
+                "scatter": ("logy",)}
     for section, entries in rep.items():
         if not isinstance(entries, list):
             problems.add(f"report.{section}", "expected a list")
@@ -611,7 +613,7 @@ def parse_sweep(text: str, source: str, folder: Path) -> SweepSpec:
         known = set(metric_names(base.kind, simulation.path)) | {"passed"}
         if success[0] not in known:
             problems.add("success", f"unknown metric {success[0]!r} (one of {', '.join(sorted(known))})")
-        for section, key in (("heatmaps", "value"), ("curves", "y")):
+        for section, key in (("heatmaps", "value"), ("curves", "y"), ("scatter", "y")):
             for i, e in enumerate(report[section]):
                 if key in e and e[key] not in known and e[key] not in columns:
                     problems.add(f"report.{section}.{i}.{key}", f"unknown metric {e[key]!r}")
@@ -1069,6 +1071,10 @@ def _write_outputs(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepR
             "varied": list(spec.varied), "simulation": dataclasses.asdict(spec.simulation),
             "seconds": result.seconds, "rk4_steps": result.rk4_steps,
         }
+        if "outcome" in table:
+            from .control import OUTCOMES
+
+            summary["outcomes"] = {name: int(np.sum(table["outcome"] == i)) for i, name in enumerate(OUTCOMES)}
         (tmp / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
         (tmp / "index.html").write_text(render_report(spec, table, result), encoding="utf-8")
         final = out / spec.name

@@ -53,7 +53,49 @@ NONFINITE_COLOUR = "#3b3b3b"
 #: What a non-finite value of a metric means (legend text).
 NONFINITE_MEANING = {"settle_time_gamma": "never settled within the run (NaN)"}
 #: A positive metric whose finite values span more decades than this is drawn on a log scale.
-LOG_DECADES = 2.0
+LOG_DECADES = 3.0
+
+
+def _cell_medians(z: np.ndarray, iy: np.ndarray, ix: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """Median of ``z`` per cell ``(iy, ix)``; NaN where a cell has no value."""
+    out = np.full(shape, np.nan)
+    key = iy * shape[1] + ix
+    order = np.argsort(key, kind="stable")
+    cells, starts = np.unique(key[order], return_index=True)
+    for cell, part in zip(cells, np.split(z[order], starts[1:])):
+        out.flat[cell] = np.median(part)
+    return out
+
+
+def scatter(table: dict[str, np.ndarray], x: str, y: str, logy: bool = False) -> Figure:
+    """``y`` against ``x``, one point per sample, coloured by outcome when the table has one."""
+    from .control import OUTCOMES
+
+    fig = Figure(figsize=(6.4, 4.4), layout="constrained")
+    ax = fig.add_subplot()
+    xv = np.asarray(table[x], float)
+    yv = np.asarray(table[y], float)
+    if "outcome" in table:
+        oc = np.asarray(table["outcome"], float)
+        for i, (name, colour) in enumerate(zip(OUTCOMES, OUTCOME_COLOURS)):
+            sel = (oc == i) & np.isfinite(yv)
+            ax.plot(xv[sel], yv[sel], "o", ms=3, alpha=0.7, color=colour, label=f"{name} ({int(np.sum(oc == i))})")
+        nonfinite = int(np.sum(~np.isfinite(yv)))
+        if nonfinite:
+            ax.plot([], [], "o", color="none", label=f"not drawn: {nonfinite} non-finite")
+    else:
+        ax.plot(xv, yv, "o", ms=3, alpha=0.7, color="#1b6ca8")
+    if y == "final_abs_gamma":
+        from .control import GAMMA_TOL
+
+        ax.axhline(GAMMA_TOL, color="black", ls="--", lw=1, label=f"{GAMMA_TOL:g} rad (balanced below)")
+    if logy:
+        ax.set_yscale("log")
+    ax.set_xlabel(x)
+    ax.set_ylabel(y)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=3, frameon=False, fontsize="small")
+    return fig
 
 
 def colour_scale(values: np.ndarray) -> tuple[str, float, float]:
@@ -75,11 +117,12 @@ def colour_scale(values: np.ndarray) -> tuple[str, float, float]:
 def heatmap(table: dict[str, np.ndarray], x: str, y: str, value: str, bins: int = 25,
             mark: tuple[float, float] | None = None, notes: list[str] | None = None,
             t_end: float | None = None) -> Figure:
-    """Mean of ``value`` over cells of ``(x, y)``; a grid sweep gets one cell per grid point.
+    """``value`` over cells of ``(x, y)``; a grid sweep gets one cell per grid point.
 
     ``value == "outcome"``: the most common outcome of each cell, one colour per
     ``control.OUTCOMES`` entry (legend with counts). Boolean metrics: the fraction true, red
-    to green. Other metrics: the mean of the finite values, on a log colour scale when
+    to green. Other metrics: the median of the finite values (robust to the few diverged
+    runs a cell may hold, which would dominate a mean), on a log colour scale when
     :func:`colour_scale` says so; cells whose samples have no finite value are drawn in
     :data:`NONFINITE_COLOUR` (legend). ``mark``: the base case's ``(x, y)``, drawn as a cross.
     ``notes``: receives a sentence on the scale used, for the caption.
@@ -140,10 +183,14 @@ def heatmap(table: dict[str, np.ndarray], x: str, y: str, value: str, bins: int 
                          "0.01 rad at the end of the run: it includes runs still converging, runs "
                          "settled at a small offset and runs that fell; the outcome map tells them apart.")
     else:
+        mean = _cell_medians(zv[ok], iy[ok], ix[ok], shape)
         kind, lo, hi = colour_scale(mean)
         norm = LogNorm(lo, hi) if kind == "log" else None
         mesh = ax.pcolormesh(ex, ey, np.ma.masked_invalid(mean), cmap="viridis", norm=norm, shading="flat")
-        fig.colorbar(mesh, ax=ax, label=f"mean {value}" + (" (log scale)" if kind == "log" else ""))
+        fig.colorbar(mesh, ax=ax, label=f"median {value}" + (" (log scale)" if kind == "log" else ""))
+        if notes is not None and np.any(count > 1):
+            notes.append(f"Each cell shows the median of its samples' finite values of {value}; "
+                         f"{int(np.sum(~ok))} non-finite samples are not in it.")
         if notes is not None and kind == "log":
             notes.append(f"Log colour scale: the finite values of {value} span {lo:.2g} .. {hi:.2g} "
                          f"({math.log10(hi / lo):.1f} decades).")
@@ -157,8 +204,9 @@ def heatmap(table: dict[str, np.ndarray], x: str, y: str, value: str, bins: int 
         (h,) = ax.plot([mark[0]], [mark[1]], marker="x", color="black", markersize=10, mew=2, ls="none",
                        label="base case")
         handles.append(h)
-    if handles:
-        ax.legend(handles=handles, loc="upper right", frameon=True, fontsize="small", framealpha=0.9)
+    if handles:  # below the axes, so that it hides no cell
+        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, frameon=False,
+                  fontsize="small")
     if x in labels:
         ax.set_xticks(range(len(labels[x])), labels[x])
     if y in labels:
@@ -277,6 +325,10 @@ def render_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepRe
     for c in spec.report.get("curves", []):
         fig = curve(table, c["x"], c["y"], c.get("group"), bool(c.get("logx")), bool(c.get("logy")))
         figures.append({"title": f"{c['y']} against {c['x']}", "src": embed(fig), "rows": None, "notes": ""})
+    for c in spec.report.get("scatter", []):
+        fig = scatter(table, c["x"], c["y"], bool(c.get("logy")))
+        figures.append({"title": f"{c['y']} against {c['x']}, one point per sample", "src": embed(fig),
+                        "rows": None, "notes": ""})
     metric, below = spec.success
     criterion = f"{metric} < {below:g}" if below is not None else f"{metric} is true"
     metric_cols = [k for k in table if k not in spec.samples and k not in ("sample",)]
