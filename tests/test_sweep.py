@@ -353,3 +353,13 @@ def test_closed_loop_report_counts_outcomes(folder: Path, monkeypatch: pytest.Mo
     for name, n in counts.items():
         assert f'<code>{name}</code></td><td class="num">{n}</td>' in html
     assert "Red means only that |gamma| is not yet inside 0.01 rad" in html
+
+
+def test_heatmap_axis_over_decades_is_logarithmic() -> None:
+    from twbr_cli.sweep_report import heatmap
+
+    table = {"integration.rtol": np.tile(np.logspace(-12, -4, 9), 2),
+             "model": np.array(["modified"] * 9 + ["conventional"] * 9, dtype=object),
+             "energy_max_rel_drift": np.logspace(-11, -3, 18)}
+    ax = heatmap(table, "integration.rtol", "model", "energy_max_rel_drift", bins=10_000).axes[0]
+    assert ax.get_xscale() == "log" and ax.get_yscale() == "linear"

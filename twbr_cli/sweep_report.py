@@ -143,9 +143,13 @@ def heatmap(table: dict[str, np.ndarray], x: str, y: str, value: str, bins: int 
 
     xv, yv = axis(x), axis(y)
     zv = np.asarray(table[value], float)
-    _, ex = _edges(xv, bins)
-    _, ey = _edges(yv, bins)
-    ix, iy = _bin(xv, ex), _bin(yv, ey)
+    # an axis over many decades (e.g. a log-spaced rtol grid): cells equal in log, a log axis
+    logx = x not in labels and colour_scale(xv)[0] == "log"
+    logy = y not in labels and colour_scale(yv)[0] == "log"
+    _, ex = _edges(np.log10(xv) if logx else xv, bins)
+    _, ey = _edges(np.log10(yv) if logy else yv, bins)
+    ix, iy = _bin(np.log10(xv) if logx else xv, ex), _bin(np.log10(yv) if logy else yv, ey)
+    ex, ey = (10.0**ex if logx else ex), (10.0**ey if logy else ey)
     ok = np.isfinite(zv)
     shape = (ey.size - 1, ex.size - 1)
     total = np.zeros(shape)
@@ -207,6 +211,10 @@ def heatmap(table: dict[str, np.ndarray], x: str, y: str, value: str, bins: int 
     if handles:  # below the axes, so that it hides no cell
         ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, frameon=False,
                   fontsize="small")
+    if logx:
+        ax.set_xscale("log")
+    if logy:
+        ax.set_yscale("log")
     if x in labels:
         ax.set_xticks(range(len(labels[x])), labels[x])
     if y in labels:
