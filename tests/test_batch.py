@@ -235,3 +235,21 @@ def test_diverged_cases_raise_no_warning() -> None:
     m = batch._final_state_metrics(x0, final, cfg, 1.0, 2)
     assert np.isnan(m["turn_centre_x"][1])
     assert control.classify_outcome(np.nan, np.nan, np.nan) == 0.0
+
+
+def test_recovering_at_10_s_means_balanced_later() -> None:
+    """The outcome 'recovering' predicts: every start so classified at 10 s is balanced at 30 s.
+
+    A 15 x 15 grid over the region-of-attraction sweep's range (gamma0 in [-1.5, 1.5] rad,
+    gammadot0 in [-4, 4] rad/s), the paper's loop; measured on the full 100 x 100 grid: 8688
+    starts with |gamma| falling over the last second at 10 s, all balanced at 30 s.
+    """
+    g0, gd0 = np.meshgrid(np.linspace(-1.5, 1.5, 15), np.linspace(-4, 4, 15))
+    x0 = np.zeros((7, g0.size))
+    x0[3], x0[6] = g0.ravel(), gd0.ravel()
+    cfg = control.ControllerConfig(model="MM", params=P)
+    short = batch.simulate_closed_loop_batch("MM", P, x0, cfg, 10.0)
+    long = batch.simulate_closed_loop_batch("MM", P, x0, cfg, 30.0)
+    recovering = short.metrics["outcome"] == control.OUTCOMES.index("recovering")
+    assert recovering.sum() >= 20
+    assert np.all(long.metrics["balanced"][recovering] == 1.0)
