@@ -321,7 +321,7 @@ def paper_runs() -> dict[str, tuple[Trajectory, dict]]:
 @pytest.mark.slow
 def test_paper_both_controllers_balance(paper_runs) -> None:
     """Sect. 3.4: from gamma0 = pi/4 at rest both controllers bring the MM plant upright."""
-    for tr, m in paper_runs.values():
+    for _traj, m in paper_runs.values():
         assert m["balanced"]
         assert m["settle_time_gamma"] < 15.0
         assert m["work_energy_residual"] < 1e-6

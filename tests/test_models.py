@@ -170,7 +170,7 @@ def test_scalar_rhs_equals_models_rhs(model: Model, tau: tuple[float, float]) ->
     from twbr_cli.simulate import scalar_rhs
 
     rng = np.random.default_rng(RNG_SEED + 5)
-    for k in range(50):
+    for _ in range(50):
         base = RobotParams.table5()
         p = base.replace(**{key: float(getattr(base, key) * rng.uniform(0.3, 3.0)) for key in PARAM_KEYS})
         x = random_states(1, rng)[:, 0]

@@ -7,7 +7,7 @@ and the error's exit code (2: bad input, 1: a failed check or simulation).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
@@ -36,7 +36,7 @@ def _version(value: bool) -> None:
 @app.callback()
 def _root(
     version: Annotated[
-        Optional[bool], typer.Option("--version", callback=_version, is_eager=True, help="Print the version.")
+        bool | None, typer.Option("--version", callback=_version, is_eager=True, help="Print the version.")
     ] = None,
 ) -> None:
     """twbr: modified vs conventional dynamics of two-wheeled self-balancing robots."""
@@ -45,7 +45,9 @@ def _root(
 @app.command()
 def run(
     scenario: Annotated[Path, typer.Argument(help="Scenario YAML file (one study).")],
-    out: Annotated[Path, typer.Option("--out", help="Folder that receives <scenario name>/.")] = Path("reports"),
+    out: Annotated[Path, typer.Option("--out", help="Folder that receives <scenario name>/.")] = Path(
+        "reports"
+    ),
 ) -> None:
     """Integrate a scenario's cases, check energy, and write an HTML report."""
     from .runner import run_scenario_file
@@ -61,8 +63,12 @@ def run(
 
 @app.command("reproduce-paper")
 def reproduce_paper(
-    scenarios: Annotated[Path, typer.Option("--scenarios", help="Folder holding paper-*.yaml.")] = Path("scenarios"),
-    out: Annotated[Path, typer.Option("--out", help="Folder for the reports and index.html.")] = Path("reports"),
+    scenarios: Annotated[Path, typer.Option("--scenarios", help="Folder holding paper-*.yaml.")] = Path(
+        "scenarios"
+    ),
+    out: Annotated[Path, typer.Option("--out", help="Folder for the reports and index.html.")] = Path(
+        "reports"
+    ),
 ) -> None:
     """Run every scenarios/paper-*.yaml and write an index linking each report."""
     from .runner import reproduce_paper as _reproduce
@@ -78,7 +84,9 @@ def reproduce_paper(
 @app.command()
 def derive(
     fmt: Annotated[str, typer.Option("--format", help="text, markdown or latex.")] = "text",
-    check: Annotated[bool, typer.Option("--check", help="Evaluate the derivation against twbr's models.")] = False,
+    check: Annotated[
+        bool, typer.Option("--check", help="Evaluate the derivation against twbr's models.")
+    ] = False,
     samples: Annotated[int, typer.Option("--samples", min=1, help="--check: random states.")] = 2000,
     seed: Annotated[int, typer.Option("--seed", help="--check: seed of the random states.")] = 0,
     model: Annotated[str, typer.Option("--model", help="modified (MM) or conventional (CM).")] = "modified",
@@ -89,8 +97,10 @@ def derive(
     try:
         if check:
             residuals = _derive.check_residuals(samples=samples, seed=seed)
-            typer.echo(f"Kane and Lagrange vs twbr_cli.models, MM and CM, {samples} random states, "
-                       f"torques and parameter sets (seed {seed}):")
+            typer.echo(
+                f"Kane and Lagrange vs twbr_cli.models, MM and CM, {samples} random states, "
+                f"torques and parameter sets (seed {seed}):"
+            )
             for name, value in residuals.items():
                 typer.echo(f"  {name}: {value:.3e}")
             worst = max(residuals.values())
@@ -108,9 +118,9 @@ def sweep(
     spec: Annotated[Path, typer.Argument(help="Sweep YAML file.")],
     out: Annotated[Path, typer.Option("--out", help="Folder that receives <sweep name>/.")] = Path("reports"),
     scheduler: Annotated[
-        Optional[str], typer.Option("--scheduler", help="Dask scheduler address; default: local processes.")
+        str | None, typer.Option("--scheduler", help="Dask scheduler address; default: local processes.")
     ] = None,
-    workers: Annotated[Optional[int], typer.Option("--workers", help="Local worker processes.")] = None,
+    workers: Annotated[int | None, typer.Option("--workers", help="Local worker processes.")] = None,
 ) -> None:
     """Run many cases of one scenario over a grid or random samples, and map the results."""
     from .sweep import run_sweep_file

@@ -50,8 +50,9 @@ import functools
 import hashlib
 import os
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -85,7 +86,7 @@ def _require_sympy() -> None:
 # --------------------------------------------------------------------------------------------
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def symbols() -> dict[str, Any]:
     """Plain sympy symbols of the reduced equations.
 
@@ -190,7 +191,7 @@ class Robot:
         return sm.sympify(expr).subs(rep)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def build_robot() -> Robot:
     """The robot of Sect. 2.1 (built once per process)."""
     return Robot()
@@ -665,7 +666,7 @@ def _along_motion(robot: Robot, expr: Any) -> Any:
     return expr.subs(robot.qd_to_speeds).subs(dep)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def contact_forces() -> tuple[dict[str, Any], dict[str, Any]]:
     r"""The ground's forces on the wheels along a motion, by Newton-Euler (sympy).
 
@@ -700,7 +701,6 @@ def contact_forces() -> tuple[dict[str, Any], dict[str, Any]]:
     """
     robot = build_robot()
     s = symbols()
-    t = me.dynamicsymbols._t
     F1, N = robot.F1, robot.N
     Nf1, Nf2, Fx1, Fx2, Fy1, Fy2 = sm.symbols("N1 N2 F_x1 F_x2 F_y1 F_y2", real=True)
     F_y = sm.Symbol("F_y", real=True)
@@ -746,7 +746,7 @@ def contact_forces() -> tuple[dict[str, Any], dict[str, Any]]:
     return forces, residuals
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def contact_forces_numeric() -> Callable[..., dict[str, np.ndarray]]:
     """A numpy version of :func:`contact_forces` with the model's accelerations put in.
 
@@ -820,7 +820,7 @@ def _deserialise(text: str) -> dict[str, Any]:
             for k, v in raw.items()}
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _derived() -> dict[str, Any]:
     """Everything derived, from the cache when it was written by this exact source."""
     _require_sympy()
@@ -856,7 +856,7 @@ def _lambdify(expr: Any, names: tuple[str, ...]) -> Callable[..., Any]:
     return sm.lambdify([s[n] for n in names], expr, modules="numpy")
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _numeric_affine(model: str) -> dict[str, Callable[..., Any]]:
     coeffs = appendix2_coefficients(model)
     names = ("gamma",) + PARAM_KEYS
@@ -876,7 +876,7 @@ def _lambdify_matrix(mat: Any, names: tuple[str, ...]) -> Callable[..., np.ndarr
     return evaluate
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _numeric_equations(method: str) -> tuple[Callable[..., Any], Callable[..., Any], Callable[..., Any]]:
     """Lambdified ``(M, f, f_scale)`` of the derived equations with the factor ``c`` kept.
 
@@ -912,7 +912,7 @@ def _terms_scale(expr: Any) -> Any:
     return sum(sm.Abs(t) for t in sm.Add.make_args(sm.expand(expr)))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _numeric_energy() -> dict[str, Callable[..., Any]]:
     """Lambdified derived energies (and their scales), arguments ``_STATE_ARGS + PARAM_KEYS``.
 

@@ -20,9 +20,8 @@ from typing import Protocol
 import matplotlib
 
 matplotlib.use("Agg")  # no display, whatever the environment says
-from matplotlib.figure import Figure  # noqa: E402
-
 import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
 
 from .models import Model  # noqa: E402
 from .state import Idx  # noqa: E402

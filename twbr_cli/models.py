@@ -380,7 +380,8 @@ def wheel_contact_forces(
     a_Gz = -p.h * (gdd * s + gd**2 * c)
     # Chassis angular velocity in its own axes (X_3ch, Y_3ch, Z_3ch), its rate, Euler's equations.
     w1, w2, w3 = -thd * s, gd, thd * c
-    w1d, w2d, w3d = -thdd * s - thd * gd * c, gdd, thdd * c - thd * gd * s
+    # (the Y_3ch component, about the axle, does not enter the roll balance below)
+    w1d, w3d = -thdd * s - thd * gd * c, thdd * c - thd * gd * s
     H1 = p.I_xx * w1d - (p.I_yy - p.I_zz) * w2 * w3
     H3 = p.I_zz * w3d - (p.I_xx - p.I_yy) * w1 * w2
     Hdot_x = c * H1 + s * H3  # F1.x = cos(g) X_3ch + sin(g) Z_3ch

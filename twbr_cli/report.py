@@ -13,7 +13,8 @@ import datetime as _dt
 import math
 import platform
 import time
-from typing import TYPE_CHECKING, Any, Callable
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 import jinja2
 import numpy as np
@@ -192,7 +193,8 @@ def contact_sentence(result: ScenarioResult) -> str:
                          "no-lift assumption holds along it.")
         else:
             parts.append(f"{c.case_id} ({c.model.short}): the normal force on wheel {k['first_lift_wheel']} "
-                         f"falls below zero at t = {k['first_lift_time']:.3f} s (min N1 = {k['min_N1']:.2f} N, "
+                         f"falls below zero at t = {k['first_lift_time']:.3f} s "
+                         f"(min N1 = {k['min_N1']:.2f} N, "
                          f"min N2 = {k['min_N2']:.2f} N): there the ground would have to pull the wheel "
                          "down, so a real robot would lift that wheel and the model's no-lift assumption "
                          "fails; the rest of this trajectory is what the equations give, not what a real "

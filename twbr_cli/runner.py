@@ -17,14 +17,15 @@ import os
 import shutil
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
-from .errors import InputError, TwbrError
 from . import models
+from .errors import InputError, TwbrError
 from .models import Model
 from .scenario import Case, Scenario, load_scenario
 from .simulate import IntegrationSettings, SimulationError, Trajectory, simulate_open_loop

@@ -7,8 +7,9 @@ and the time: a trajectory is never silently short.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -121,12 +122,20 @@ def integrate(
     t0, t1 = t_span if t_span is not None else (0.0, settings.t_end)
     with np.errstate(all="ignore"):
         sol = solve_ivp(
-            fun, (t0, t1), np.asarray(x0, dtype=float), method=settings.method,
-            t_eval=t_eval, rtol=settings.rtol, atol=settings.atol, max_step=settings.max_step,
+            fun,
+            (t0, t1),
+            np.asarray(x0, dtype=float),
+            method=settings.method,
+            t_eval=t_eval,
+            rtol=settings.rtol,
+            atol=settings.atol,
+            max_step=settings.max_step,
         )
     if not sol.success:
         t_fail = sol.t[-1] if sol.t.size else t0
-        raise SimulationError(f"case {label!r}: integrator {settings.method} failed at t = {t_fail:.6g} s: {sol.message}")
+        raise SimulationError(
+            f"case {label!r}: integrator {settings.method} failed at t = {t_fail:.6g} s: {sol.message}"
+        )
     check_finite(label, sol.t, sol.y)
     return sol
 
@@ -165,8 +174,9 @@ def scalar_rhs(
         f_th = -K * sin2 * gd * thd - c * mhs * thd * u + f_th_tau
         f_g = 0.5 * K * sin2 * thd * thd + mgh * s - tau_v
         det = M_u * A - B * B
-        return np.array([u * ct, u * st, thd, gd, (A * f_u - B * f_g) / det, f_th / J,
-                         (M_u * f_g - B * f_u) / det])
+        return np.array(
+            [u * ct, u * st, thd, gd, (A * f_u - B * f_g) / det, f_th / J, (M_u * f_g - B * f_u) / det]
+        )
 
     return fun
 
@@ -211,5 +221,7 @@ def simulate_open_loop(
 
     sol = integrate(fun, x0, settings, label, t_eval=t_eval)
     if sol.t.size != t_eval.size:
-        raise SimulationError(f"case {label!r}: integrator stopped at t = {sol.t[-1]:.6g} s of {settings.t_end:.6g} s")
+        raise SimulationError(
+            f"case {label!r}: integrator stopped at t = {sol.t[-1]:.6g} s of {settings.t_end:.6g} s"
+        )
     return Trajectory(t=sol.t, states=sol.y, model=model, params=params, nfev=int(sol.nfev))

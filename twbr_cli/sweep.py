@@ -913,8 +913,15 @@ class SweepResult:
 
 
 def _progress(total: int, description: str):
-    from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TaskProgressColumn, TextColumn,
-                               TimeElapsedColumn, TimeRemainingColumn)
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TaskProgressColumn,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
     class _Rate(TextColumn):
         def render(self, task):  # cases per second
@@ -1074,7 +1081,8 @@ def _write_outputs(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepR
         if "outcome" in table:
             from .control import OUTCOMES
 
-            summary["outcomes"] = {name: int(np.sum(table["outcome"] == i)) for i, name in enumerate(OUTCOMES)}
+            summary["outcomes"] = {name: int(np.sum(table["outcome"] == i))
+                                   for i, name in enumerate(OUTCOMES)}
         (tmp / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
         (tmp / "index.html").write_text(render_report(spec, table, result), encoding="utf-8")
         final = out / spec.name

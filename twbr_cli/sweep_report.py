@@ -79,7 +79,8 @@ def scatter(table: dict[str, np.ndarray], x: str, y: str, logy: bool = False) ->
         oc = np.asarray(table["outcome"], float)
         for i, (name, colour) in enumerate(zip(OUTCOMES, OUTCOME_COLOURS)):
             sel = (oc == i) & np.isfinite(yv)
-            ax.plot(xv[sel], yv[sel], "o", ms=3, alpha=0.7, color=colour, label=f"{name} ({int(np.sum(oc == i))})")
+            ax.plot(xv[sel], yv[sel], "o", ms=3, alpha=0.7, color=colour,
+                    label=f"{name} ({int(np.sum(oc == i))})")
         nonfinite = int(np.sum(~np.isfinite(yv)))
         if nonfinite:
             ax.plot([], [], "o", color="none", label=f"not drawn: {nonfinite} non-finite")
@@ -313,7 +314,6 @@ def _base_point(spec: SweepSpec, x: str, y: str) -> tuple[float, float] | None:
 def render_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepResult) -> str:
     """The sweep's ``index.html``."""
     from . import __version__
-
     from .control import GAMMA_TOL, OUTCOME_HELD, OUTCOME_WINDOW, OUTCOMES
 
     t_end = spec.simulation.t_end or spec.base.settings.t_end
