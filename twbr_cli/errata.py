@@ -155,6 +155,24 @@ ERRATA: tuple[Erratum, ...] = (
         status="unexplained",
     ),
     Erratum(
+        id="fig4-triangle-path",
+        where="Sect. 2.4, Fig. 4: the MM path from Table 6",
+        paper="CM moves on a circle; MM's path is similar to congruent rotated equilateral triangles.",
+        derived="With Table 5 (h = 0.2 m) the MM path's radius of curvature peaks 4.14 times per turn of "
+        "heading (rounded squares rotating from loop to loop; 3.82 with Table 5 I_1w); CM is a circle. "
+        "No slip in the equations gives 3 (modified term's sign flipped or scaled, gravity's sign, the "
+        "printed Appendix 2 coefficients, eq. 13f's gyroscopic sign), nor do coarse sampling, 20 s or "
+        "loose tolerances. h = 0.25 m gives 3.10 corners per turn (rotated rounded triangles) with CM "
+        "still a circle and MM conserving energy.",
+        consequence="Not reproduced with Table 5, cause not confirmed. h = 0.25 m, the value that also "
+        "reproduces the printed energies (initial-potential-energy), reproduces the description; the "
+        "corner count moves continuously with h (about 3 for h = 0.24-0.26 m), so this is corroboration, "
+        "not proof. docs/fig4-variants.md has the variants and numbers.",
+        test="tests/test_fig4_variants.py::test_table5_h_gives_four_corners_h025_gives_triangles; "
+            "tests/test_derive.py::test_initial_energies",
+        status="unexplained",
+    ),
+    Erratum(
         id="table5-g-unit",
         where="Table 5, unit of g",
         paper="m^2 s^-1",
