@@ -287,6 +287,39 @@ def h_scan() -> list[tuple[float, Shape, Shape]]:
     return out
 
 
+#: Factors applied to one Table 5 parameter at a time in :func:`param_scan`.
+FACTORS: tuple[float, ...] = (0.5, 0.75, 1.25, 1.5, 2.0)
+
+
+def param_scan(t_end: float = 40.0) -> list[tuple[str, float, list[float]]]:
+    """``(symbol, eq. (14) value, f_peak per factor of FACTORS)``: one parameter changed at a time.
+
+    Runs of ``t_end`` seconds (40 s gives the same corner counts as 100 s to about 0.02).
+    """
+    from twbr_cli.params import PARAM_KEYS
+
+    base = RobotParams.eq14()
+    settings = IntegrationSettings(t_end=t_end, sample_dt=0.01)
+    out = []
+    for key in PARAM_KEYS:
+        counts = []
+        for factor in FACTORS:
+            p = base.replace(**{key: getattr(base, key) * factor})
+            _, states = run(Variant("scan", "scan", params=p, settings=settings))
+            counts.append(path_shape(states[Idx.x], states[Idx.y]).f_peak)
+        out.append((key, float(getattr(base, key)), counts))
+    return out
+
+
+def param_table(scan: list[tuple[str, float, list[float]]]) -> str:
+    """The Markdown table of corners per turn with one parameter scaled."""
+    lines = ["| parameter | eq. (14) value | " + " | ".join(f"x {f:g}" for f in FACTORS) + " |",
+             "|---|---:|" + "---:|" * len(FACTORS)]
+    for key, value, counts in scan:
+        lines.append(f"| {key} | {value:.4g} | " + " | ".join(f"{c:.2f}" for c in counts) + " |")
+    return "\n".join(lines)
+
+
 def draw(results: list[tuple[Variant, np.ndarray, Shape]], path: Path) -> None:
     """A grid of the variant paths (object API), saved to ``path``."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -387,7 +420,18 @@ The grid of paths: `fig4-variants.png` (same command; MM blue, CM orange).
 
 """
     tail = "\n\n## Corners per turn of the MM path against h (Table 6 start, 100 s)\n\n"
-    return head + table(rows) + tail + scan_table(scan) + "\n"
+    tail2 = """
+
+## Corners per turn with one parameter scaled (eq. (14) wheels, Table 6 start, 40 s)
+
+Other single changes reach 3 corners per turn too (m_ch about x 1.75, I_yy above x 2, g x 0.75,
+l x 0.7, I_2w below x 0.5). But the printed potential energy m_ch g h (1 + cos gamma0) = 9.78 J
+pins the product m_ch g h, and of h, m_ch and g only h = 0.25 m also gives the printed kinetic
+energy 57.57 J (57.575 J; m_ch = 4.99 kg gives 65.54 J through M_u, g = 12.26 leaves 57.55 J).
+And only h then gives about 3 corners (m_ch x 1.25: 3.68; g x 1.25: 5.23, table below).
+
+"""
+    return (head + table(rows) + tail + scan_table(scan) + tail2 + param_table(param_scan()) + "\n")
 
 
 def main(argv: list[str] | None = None) -> None:

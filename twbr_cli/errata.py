@@ -166,8 +166,9 @@ ERRATA: tuple[Erratum, ...] = (
         "still a circle and MM conserving energy.",
         consequence="Not reproduced with Table 5, cause not confirmed. h = 0.25 m, the value that also "
         "reproduces the printed energies (initial-potential-energy), reproduces the description; the "
-        "corner count moves continuously with h (about 3 for h = 0.24-0.26 m), so this is corroboration, "
-        "not proof. docs/fig4-variants.md has the variants and numbers.",
+        "corner count moves continuously with h (about 3 for h = 0.24-0.26 m) and other single changes "
+        "reach 3 too (m_ch, I_yy, g, l, I_2w), though none of them also fits both printed energies: this "
+        "is corroboration, not proof. docs/fig4-variants.md has the variants and numbers.",
         test="tests/test_fig4_variants.py::test_table5_h_gives_four_corners_h025_gives_triangles; "
             "tests/test_derive.py::test_initial_energies",
         status="unexplained",
