@@ -102,6 +102,25 @@ def test_paper_comparison_table5_blames_the_wheel_inertia() -> None:
     assert rows["initial_potential"]["status"] == "unexplained"
 
 
+def test_paper_comparison_h025_hypothesis_matches_by_truncation() -> None:
+    """scenarios/paper-open-loop-h025.yaml (h = 0.25 m): every printed energy is this run's,
+    truncated to two decimals; the total as the paper forms it, from the truncated parts."""
+    scenario = load_scenario(ROOT / "scenarios/paper-open-loop-h025.yaml")
+    assert scenario.params.h == 0.25
+    rows = {r["key"]: r for r in report.paper_comparison(scenario)}
+    assert [rows[k]["status"] for k in ("initial_kinetic", "initial_potential", "initial_total")] == [
+        "matches", "matches", "matches"]
+    assert "truncated" in rows["initial_kinetic"]["explanation"]
+    assert "57.57 + 9.78 = 67.35" in rows["initial_total"]["explanation"]
+    assert "Hypothesis" not in rows["initial_potential"]["explanation"]  # it is this scenario
+
+
+def test_truncation_is_not_a_free_pass() -> None:
+    """The eq. (14) scenario (h = 0.2 m) does not match by truncation: 57.553 J -> 57.55."""
+    rows = {r["key"]: r for r in report.paper_comparison(load_scenario(ROOT / "scenarios/paper-open-loop.yaml"))}
+    assert all(r["status"] != "matches" for r in rows.values())
+
+
 def test_no_paper_section_no_comparison() -> None:
     text = SHORT.format(name="x", cm_expect="not-conserved").replace(
         "paper: {initial_kinetic: 57.57, initial_potential: 9.78, initial_total: 67.35}\n", "")

@@ -282,6 +282,7 @@ def write_paper_notes(path: str = "docs/paper-notes.md") -> None:
     fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=".paper-notes-", suffix=".tmp")
     with os.fdopen(fd, "w") as fh:
         fh.write(render_markdown())
+    os.chmod(tmp, 0o644)  # mkstemp makes the file private; the notes are a document
     os.replace(tmp, target)
 
 

@@ -99,6 +99,7 @@ def paper_comparison(scenario: Scenario) -> list[dict[str, Any]]:
     as_table5 = _energies(p.replace(I_1w=RobotParams.table5().I_1w), x0)
     hyp = _energies(p.replace(h=H_HYPOTHESIS), x0)
     hyp_eq14 = _energies(p.with_disc_wheels().replace(h=H_HYPOTHESIS), x0)
+    is_hypothesis = math.isclose(p.h, H_HYPOTHESIS)
     rows = []
     status_of: dict[str, str] = {}
     for key in ("initial_kinetic", "initial_potential", "initial_total"):
@@ -109,6 +110,7 @@ def paper_comparison(scenario: Scenario) -> list[dict[str, Any]]:
         hyp_value = math.floor(hyp_eq14[key] * 100) / 100
         hyp_note = (f" Hypothesis (not confirmed by the paper): h = {H_HYPOTHESIS} m instead of "
                     f"{p.h:g} m gives {hyp_eq14[key]:.3f} J with eq. (14)'s wheels")
+        truncated = math.floor(ours[key] * 100) / 100
         if key == "initial_total":
             t_trunc = math.floor(hyp_eq14["initial_kinetic"] * 100) / 100
             u_trunc = math.floor(hyp_eq14["initial_potential"] * 100) / 100
@@ -119,8 +121,23 @@ def paper_comparison(scenario: Scenario) -> list[dict[str, Any]]:
         else:
             hyp_note += (", the paper's number truncated to two decimals." if abs(hyp_value - paper) < 1e-9
                          else ", which does not give the paper's number either.")
-        if abs(diff) <= PRINT_ROUNDING_J:
+        if is_hypothesis:
+            hyp_note = ""  # this scenario is the hypothesis: its own numbers are the test
+        if key != "initial_total" and abs(truncated - paper) < 1e-9:
+            status = "matches"
+            text = (f"Agrees with the paper's number truncated to two decimals (this run: "
+                    f"{ours[key]:.3f} J): the paper appears to truncate, not round.") + hyp_note
+        elif abs(diff) <= PRINT_ROUNDING_J:
             status, text = "matches", "Agrees within the paper's print rounding (0.005 J)."
+        elif key == "initial_total" and all(status_of.get(k) == "matches"
+                                            for k in ("initial_kinetic", "initial_potential")):
+            t_trunc = math.floor(ours["initial_kinetic"] * 100) / 100
+            u_trunc = math.floor(ours["initial_potential"] * 100) / 100
+            same = abs(t_trunc + u_trunc - paper) < 1e-9
+            status = "matches" if same else "unexplained"
+            text = (f"The sum of the two rows above as the paper prints them, "
+                    f"{t_trunc:.2f} + {u_trunc:.2f} = {t_trunc + u_trunc:.2f} J, is "
+                    + ("" if same else "not ") + f"the paper's number (this run's sum: {ours[key]:.3f} J).")
         elif key == "initial_kinetic":
             if disc and abs(diff) <= EXPLAINS_J:
                 status = "explained"
