@@ -22,7 +22,8 @@ turn of heading, i.e. ``rho`` peaks three times per ``2 pi`` of heading. The scr
 - ``tri = depth * P3``: the score (high only for a strongly modulated path whose corners come
   three per turn).
 
-It also reports the largest relative energy drift ``max |E - E0| / E0`` (from
+The measure itself is :func:`twbr_cli.pathshape.path_shape` (also used by the paper ledger of
+``make reproduce-paper``). It also reports the largest relative energy drift ``max |E - E0| / E0`` (from
 :func:`twbr_cli.models.total_energy`): the paper says MM conserves energy, so a variant
 that does not is less likely to be what it computed.
 
@@ -46,6 +47,7 @@ import numpy as np
 
 from twbr_cli import models
 from twbr_cli.params import RobotParams
+from twbr_cli.pathshape import Shape, path_shape
 from twbr_cli.simulate import IntegrationSettings, integrate, scalar_rhs
 from twbr_cli.state import Idx
 
@@ -198,71 +200,6 @@ def run(v: Variant) -> tuple[np.ndarray, np.ndarray]:
         fun = scalar_rhs(v.params, (0.0, 0.0), v.coupling)
     sol = integrate(fun, v.x0, v.settings, v.id, t_eval=v.settings.sample_times())
     return sol.t, sol.y
-
-
-@dataclass(frozen=True)
-class Shape:
-    """The triangle-ness of a drawn path (see the module docstring)."""
-
-    turns: float  #: total heading change of the drawn path [turns]
-    depth: float  #: std(rho) / mean(rho)
-    f_peak: float  #: dominant frequency of rho(phi) [corners per turn]
-    P3: float  #: share of rho's fluctuation power in 2.5-3.5 corners per turn
-
-    @property
-    def tri(self) -> float:
-        """The score ``depth * P3``."""
-        return self.depth * self.P3 if self.P3 > 0 else 0.0
-
-
-def path_shape(x: np.ndarray, y: np.ndarray, per_turn: int = 64) -> Shape:
-    """Triangle-ness of the polyline through ``(x, y)``.
-
-    Parameters
-    ----------
-    x, y : ndarray, shape (n,)
-        Path samples [m], in drawing order.
-    per_turn : int
-        Cells per turn of the uniform heading grid ``rho`` is averaged on (64 resolves up to
-        32 corners per turn and smooths the step function ``s(phi)`` of a sampled path).
-
-    Returns
-    -------
-    Shape
-        The heading ``phi`` of the polyline should be monotonic (the robot turns one way): a
-        heading that turns back is held at its running maximum. A path turning less than two
-        turns gets ``depth = f_peak = nan`` and ``P3 = 0``.
-    """
-    dx, dy = np.diff(x), np.diff(y)
-    ds = np.hypot(dx, dy)
-    keep = ds > 0
-    dx, dy, ds = dx[keep], dy[keep], ds[keep]
-    phi = np.unwrap(np.arctan2(dy, dx))
-    if phi[-1] < phi[0]:  # turning clockwise: mirror
-        phi = -phi
-    # s(phi): arc length drawn up to heading phi. Each segment adds its length at its heading;
-    # the corners between segments turn the heading at no length.
-    phi_mono = np.maximum.accumulate(phi)
-    s_cum = np.cumsum(ds)
-    turns = (phi_mono[-1] - phi_mono[0]) / (2 * math.pi)
-    if turns < 2.0:  # too little heading for a spectrum in corners per turn
-        return Shape(turns=float(turns), depth=math.nan, f_peak=math.nan, P3=0.0)
-    grid = np.linspace(phi_mono[0], phi_mono[-1], int(turns * per_turn) + 1)
-    # Arc length at heading <= grid value (step function, right-continuous).
-    idx = np.searchsorted(phi_mono, grid, side="right") - 1
-    s_grid = np.where(idx >= 0, s_cum[np.clip(idx, 0, None)], 0.0)
-    rho = np.diff(s_grid) / np.diff(grid)  # ds/dphi on the grid
-    mean = float(rho.mean())
-    fluct = rho - mean
-    depth = float(fluct.std() / mean) if mean > 0 else math.nan
-    spec = np.abs(np.fft.rfft(fluct * np.hanning(fluct.size))) ** 2
-    freq = np.fft.rfftfreq(fluct.size, d=(grid[1] - grid[0]) / (2 * math.pi))  # cycles per turn
-    band = (freq > 0.5) & (freq < 50.0)
-    total = spec[band].sum()
-    f_peak = float(freq[band][np.argmax(spec[band])]) if total > 0 else math.nan
-    in3 = (freq >= 2.5) & (freq <= 3.5)
-    P3 = float(spec[in3].sum() / total) if total > 0 else 0.0
-    return Shape(turns=float(turns), depth=depth, f_peak=f_peak, P3=P3)
 
 
 def energy_drift(v: Variant, states: np.ndarray) -> float:

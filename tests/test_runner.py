@@ -219,11 +219,11 @@ def test_reproduce_paper_index(tmp_path: Path) -> None:
     short_scenario(scen, "other")  # not paper-*: not run
     out = tmp_path / "reports"
     assert runner.reproduce_paper(scen, out) is False
-    assert sorted(p.name for p in out.iterdir()) == ["index.html", "paper-a", "paper-b"]
+    assert sorted(p.name for p in out.iterdir()) == ["index.html", "ledger.json", "paper-a", "paper-b"]
     index = (out / "index.html").read_text()
     assert 'href="paper-a/index.html"' in index and 'href="paper-b/index.html"' in index
     assert "1 of 2 studies FAILED" in index
-    rows = index.split("<tr>")[2:]
+    rows = index.split("<h2>Studies</h2>")[1].split("<tr>")[2:]
     assert "paper-a" in rows[0] and "PASS" in rows[0]
     assert "paper-b" in rows[1] and "FAIL" in rows[1]
 

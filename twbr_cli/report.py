@@ -277,10 +277,15 @@ RENDERERS: dict[str, Callable[[ScenarioResult, list[dict[str, Any]]], str]] = {
     "open_loop": render_open_loop, "closed_loop": render_closed_loop}
 
 
-def render_index(entries: list[IndexEntry]) -> str:
-    """``reports/index.html``: one line per report with its pass/fail state."""
+def render_index(entries: list[IndexEntry], ledger: dict[str, Any] | None = None) -> str:
+    """``reports/index.html``: the paper ledger (:func:`twbr_cli.ledger.ledger`, if given) and one
+    line per report with its pass/fail state."""
+    from .ledger import STATUSES
+
     return _env.get_template("index.html").render(
         entries=entries,
+        ledger=ledger,
+        statuses=STATUSES,
         all_passed=all(e.passed for e in entries),
         versions=versions(),
         generated=_dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),

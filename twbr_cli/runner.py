@@ -417,7 +417,10 @@ def reproduce_paper(scenarios_dir: Path | str, out: Path | str = "reports") -> b
             problems.extend(err.problems)
     if problems:
         raise InputError(problems)
+    from . import ledger
+
     entries: list[IndexEntry] = []
+    records: dict[str, dict[str, Any]] = {}
     for f in files:
         try:
             res = run_scenario_file(f, out)
@@ -427,13 +430,36 @@ def reproduce_paper(scenarios_dir: Path | str, out: Path | str = "reports") -> b
             name = load_scenario(f).name
             entries.append(IndexEntry(name=name, title=name, href="", passed=False, error=str(err)))
             continue
-        entries.append(_entry_from_summary(out, res.scenario.name))
-    html = report.render_index(entries)
+        name = res.scenario.name
+        entries.append(_entry_from_summary(out, name))
+        summary = json.loads((out / name / "summary.json").read_text(encoding="utf-8"))
+        records[name] = ledger.study_record(summary, res)
+    derived = ledger.derive_record()
+    if derived is not None:
+        records[ledger.DERIVE] = derived
+    book = ledger.ledger(records, hrefs={e.name: e.href for e in entries if e.href})
+    tmp = out / ".ledger.json.tmp"
+    tmp.write_text(json.dumps(_json_safe_deep(book), indent=2) + "\n", encoding="utf-8")
+    os.replace(tmp, out / "ledger.json")
+    html = report.render_index(entries, book)
     tmp = out / ".index.html.tmp"
     tmp.write_text(html, encoding="utf-8")
     os.replace(tmp, out / "index.html")
+    print(f"ledger: {out / 'ledger.json'} ({', '.join(f'{n} {s}' for s, n in book['counts'].items() if n)})",
+          flush=True)
     print(f"index: {out / 'index.html'}", flush=True)
     return all(e.passed for e in entries)
+
+
+def _json_safe_deep(value: Any) -> Any:
+    """``value`` for JSON: non-finite floats at any depth become null."""
+    if isinstance(value, dict):
+        return {k: _json_safe_deep(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe_deep(v) for v in value]
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    return value
 
 
 def _entry_from_summary(out: Path, name: str) -> IndexEntry:
