@@ -14,21 +14,22 @@ import time
 
 import numpy as np
 
-from twbr_cli import control
-from twbr_cli.params import RobotParams
-from twbr_cli.simulate import IntegrationSettings
+from twbr_cli.control import sliding_mode as control_sliding_mode
+from twbr_cli.dynamics.params import RobotParams
+from twbr_cli.sim import closed_loop as sim_closed_loop
+from twbr_cli.sim.settings import IntegrationSettings
 
 
 def main(t_end: float = 2.0) -> None:
     p = RobotParams()
     x0 = np.array([0.0, 0.0, 0.0, math.pi / 4, 0.0, 0.0, 0.0])
-    cfg = control.ControllerConfig(model="modified", params=p)
+    cfg = control_sliding_mode.ControllerConfig(model="modified", params=p)
     settings = IntegrationSettings(t_end=t_end, sample_dt=0.01, rtol=1e-11, atol=1e-11)
     runs = {}
     for label, kwargs in (("rk4 x1", {"substeps": 1}), ("rk4 x2", {"substeps": 2}),
                           ("solve_ivp DOP853 1e-11", {"integrator": "solve_ivp"})):
         start = time.perf_counter()
-        traj = control.simulate_closed_loop("modified", p, x0, cfg, settings, **kwargs)
+        traj = sim_closed_loop.simulate_closed_loop("modified", p, x0, cfg, settings, **kwargs)
         runs[label] = (time.perf_counter() - start, traj)
     ref_time, ref = runs["solve_ivp DOP853 1e-11"]
     n = int(round(t_end * cfg.rate_hz))

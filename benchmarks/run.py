@@ -10,9 +10,9 @@ tilts. Each is timed on as many cases as keeps it to a few seconds, and reported
 so paths of very different speed compare as ratios measured on the same machine, same load:
 
 - batch, numba backend, one process (twbr_cli.batch)
-- batch, numpy backend (the batch as an array dimension over models.rhs / control.py)
-- single case, control.simulate_closed_loop (RK4 per sample, numpy, one case at a time)
-- plain per-case solve_ivp loop: control.simulate_closed_loop(integrator="solve_ivp"), one
+- batch, numpy backend (the batch as an array dimension over models.rhs / control_sliding_mode.py)
+- single case, sim_closed_loop.simulate_closed_loop (RK4 per sample, numpy, one case at a time)
+- plain per-case solve_ivp loop: sim_closed_loop.simulate_closed_loop(integrator="solve_ivp"), one
   DOP853 solve per control sample, as a user would write with scipy
 - open loop: batch numba RK4 (h = 1 ms) vs simulate_open_loop (solve_ivp DOP853 per case)
 - and, if scenarios/sweep-roa.yaml loads, the whole `twbr sweep` of it (both cores)
@@ -32,9 +32,12 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from twbr_cli import batch, control  # noqa: E402
-from twbr_cli.params import RobotParams  # noqa: E402
-from twbr_cli.simulate import IntegrationSettings, simulate_open_loop  # noqa: E402
+from twbr_cli.control import sliding_mode as control_sliding_mode  # noqa: E402
+from twbr_cli.dynamics.params import RobotParams  # noqa: E402
+from twbr_cli.sim import batch  # noqa: E402
+from twbr_cli.sim import closed_loop as sim_closed_loop  # noqa: E402
+from twbr_cli.sim.open_loop import simulate_open_loop  # noqa: E402
+from twbr_cli.sim.settings import IntegrationSettings  # noqa: E402
 
 P = RobotParams.eq14()
 
@@ -63,7 +66,7 @@ def main() -> None:
     ap.add_argument("--no-sweep", action="store_true", help="skip the full twbr sweep of sweep-roa.yaml")
     args = ap.parse_args()
     q = 0.25 if args.quick else 1.0
-    cfg = control.ControllerConfig(model="MM", params=P)
+    cfg = control_sliding_mode.ControllerConfig(model="MM", params=P)
     rows: list[tuple[str, int, float, float, float]] = []  # name, cases, span, wall, case-s/s
 
     batch.simulate_closed_loop_batch("MM", P, starts(2), cfg, 0.01)  # compile / load the kernels
@@ -76,12 +79,12 @@ def main() -> None:
     n, span = 2, 2.0 * q
     x0 = starts(n)
     st = IntegrationSettings(t_end=span, sample_dt=0.01)
-    wall = timed(lambda: [control.simulate_closed_loop("MM", P, x0[:, i], cfg, st) for i in range(n)])
-    rows.append(("closed loop, single case (RK4, control.py)", n, span, wall, n * span / wall))
+    wall = timed(lambda: [sim_closed_loop.simulate_closed_loop("MM", P, x0[:, i], cfg, st) for i in range(n)])
+    rows.append(("closed loop, single case (RK4, control_sliding_mode.py)", n, span, wall, n * span / wall))
     n, span = 1, 1.0 * q
     st = IntegrationSettings(t_end=span, sample_dt=0.01, rtol=1e-8, atol=1e-10)
     x1 = starts(1)[:, 0]
-    wall = timed(lambda: control.simulate_closed_loop("MM", P, x1, cfg, st, integrator="solve_ivp"))
+    wall = timed(lambda: sim_closed_loop.simulate_closed_loop("MM", P, x1, cfg, st, integrator="solve_ivp"))
     rows.append(("closed loop, per-case solve_ivp per sample", n, span, wall, n * span / wall))
 
     x_ol = np.array([0, 0, 0, np.pi / 2, 4.0, np.pi / 5, np.pi / 10])

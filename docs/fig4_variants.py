@@ -45,11 +45,12 @@ from typing import Any
 
 import numpy as np
 
-from twbr_cli import models
-from twbr_cli.params import RobotParams
-from twbr_cli.pathshape import Shape, path_shape
-from twbr_cli.simulate import IntegrationSettings, integrate, scalar_rhs
-from twbr_cli.state import Idx
+from twbr_cli.analysis.pathshape import Shape, path_shape
+from twbr_cli.dynamics import models as dynamics_models
+from twbr_cli.dynamics.params import RobotParams
+from twbr_cli.dynamics.state import Idx
+from twbr_cli.sim.open_loop import integrate, scalar_rhs
+from twbr_cli.sim.settings import IntegrationSettings
 
 #: Table 6 initial state (x, y, theta, gamma, u, theta_dot, gamma_dot).
 TABLE6 = np.array([0.0, 0.0, 0.0, math.pi / 2, 4.0, math.pi / 5, math.pi / 10])
@@ -150,7 +151,7 @@ def _appendix2_rhs(p: RobotParams, coupling: float) -> Callable[[float, np.ndarr
     import sympy as sm
 
     from twbr_cli import derive
-    from twbr_cli.params import PARAM_KEYS
+    from twbr_cli.dynamics.params import PARAM_KEYS
 
     s = derive.symbols()
     printed = derive.appendix2_printed()
@@ -178,8 +179,8 @@ def _extra_rhs(
     """:func:`twbr_cli.models.forcing` plus ``extra``, solved with the model's mass matrix."""
 
     def fun(t: float, x: np.ndarray) -> np.ndarray:
-        M_u, B, J, A = models.mass_matrix_entries(x[Idx.gamma], p)
-        f_u, f_th, f_g = models.forcing(x, p, 0.0, 0.0, coupling)
+        M_u, B, J, A = dynamics_models.mass_matrix_entries(x[Idx.gamma], p)
+        f_u, f_th, f_g = dynamics_models.forcing(x, p, 0.0, 0.0, coupling)
         d_u, d_th, d_g = extra(x, p)
         f_u, f_th, f_g = f_u + d_u, f_th + d_th, f_g + d_g
         det = M_u * A - B * B
@@ -204,7 +205,7 @@ def run(v: Variant) -> tuple[np.ndarray, np.ndarray]:
 
 def energy_drift(v: Variant, states: np.ndarray) -> float:
     """``max |E - E0| / E0`` along the run, with the eq. (11)-(12) energy of twbr's models."""
-    E = models.total_energy(states, v.params)
+    E = dynamics_models.total_energy(states, v.params)
     return float(np.max(np.abs(E - E[0])) / E[0])
 
 
@@ -233,7 +234,7 @@ def param_scan(t_end: float = 40.0) -> list[tuple[str, float, list[float]]]:
 
     Runs of ``t_end`` seconds (40 s gives the same corner counts as 100 s to about 0.02).
     """
-    from twbr_cli.params import PARAM_KEYS
+    from twbr_cli.dynamics.params import PARAM_KEYS
 
     base = RobotParams.eq14()
     settings = IntegrationSettings(t_end=t_end, sample_dt=0.01)

@@ -10,7 +10,7 @@ from pathlib import Path
 from typer.testing import CliRunner
 
 from twbr_cli.cli import app
-from twbr_cli.runner import CSV_COLUMNS
+from twbr_cli.kinds.base import CSV_COLUMNS
 
 SCENARIO = """\
 name: cli-demo

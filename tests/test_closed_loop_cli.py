@@ -12,12 +12,14 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from twbr_cli import control
 from twbr_cli.cli import app
+from twbr_cli.config.scenario import load_scenario, parse_scenario
+from twbr_cli.control import sliding_mode as control_sliding_mode
+from twbr_cli.dynamics.models import Model
 from twbr_cli.errors import InputError
-from twbr_cli.models import Model
-from twbr_cli.runner import CLOSED_LOOP_CSV_COLUMNS, CSV_COLUMNS
-from twbr_cli.scenario import load_scenario, parse_scenario
+from twbr_cli.kinds.base import CSV_COLUMNS
+from twbr_cli.kinds.closed_loop import CSV_EXTRA
+from twbr_cli.sim import metrics as sim_metrics
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -54,18 +56,18 @@ def test_loader_builds_controller_configs(tmp_path: Path) -> None:
     mm, cm = s.cases
     assert mm.kind == cm.kind == "closed_loop"
     assert mm.model is cm.model is Model.MODIFIED  # the plant
-    assert isinstance(mm.controller, control.ControllerConfig)
+    assert isinstance(mm.controller, control_sliding_mode.ControllerConfig)
     assert mm.controller.model is Model.MODIFIED and cm.controller.model is Model.CONVENTIONAL
     assert mm.controller.params == mm.params  # by default the controller knows the plant
     assert cm.controller.params == cm.params.replace(h=0.22) and cm.params.h == 0.2
     assert cm.controller.boundary_layer == 0.05 and cm.controller.torque_limit == 2.5
-    assert mm.controller.boundary_layer is None and mm.controller.gains == control.Gains()
-    assert mm.closed_loop.checks.work_energy_tolerance == 1e-6 and mm.closed_loop.checks.balanced is False
-    assert cm.closed_loop.checks.balanced is None
-    assert mm.closed_loop.plant_integrator == "rk4" and mm.closed_loop.substeps == 1
+    assert mm.controller.boundary_layer is None and mm.controller.gains == control_sliding_mode.Gains()
+    assert mm.checks.work_energy_tolerance == 1e-6 and mm.checks.balanced is False
+    assert cm.checks.balanced is None
+    assert mm.options.plant_integrator == "rk4" and mm.options.substeps == 1
     text = SCENARIO.replace("{mm_balanced}", "false").replace(
         "  theta_dot_d: 1\n", "  theta_dot_d: 1\n  plant_integrator: solve_ivp\n  substeps: 2\n")
-    opts = parse_scenario(text).cases[1].closed_loop
+    opts = parse_scenario(text).cases[1].options
     assert opts.plant_integrator == "solve_ivp" and opts.substeps == 2
 
 
@@ -118,7 +120,7 @@ def test_run_writes_closed_loop_report(tmp_path: Path) -> None:
     assert sorted(p.name for p in folder.iterdir()) == [
         "index.html", "summary.json", "trajectory-CM-controller.csv", "trajectory-MM-controller.csv"]
     header = (folder / "trajectory-MM-controller.csv").read_text().splitlines()[0].split(",")
-    assert header == list(CLOSED_LOOP_CSV_COLUMNS)
+    assert header == [*CSV_COLUMNS, *CSV_EXTRA]
     assert header[: len(CSV_COLUMNS)] == list(CSV_COLUMNS)
     assert header[len(CSV_COLUMNS): len(CSV_COLUMNS) + 5] == ["tau1", "tau2", "s1", "s2", "s3"]
     table = np.loadtxt(folder / "trajectory-CM-controller.csv", delimiter=",", skiprows=1)
@@ -131,7 +133,7 @@ def test_run_writes_closed_loop_report(tmp_path: Path) -> None:
     assert mm["model"] == cm["model"] == "modified"
     assert mm["controller_model"] == "modified" and cm["controller_model"] == "conventional"
     assert cm["controller"]["params"]["h"] == 0.22 and cm["controller"]["boundary_layer"] == 0.05
-    for key in control.METRIC_KEYS:
+    for key in sim_metrics.METRIC_KEYS:
         assert key in mm["metrics"]
     assert mm["metrics"]["work_energy_residual"] < 1e-6
     assert mm["metrics"]["settle_time_gamma"] is None  # 2 s is too short to settle: null, not NaN
@@ -170,7 +172,7 @@ def test_shipped_paper_closed_loop_scenario() -> None:
     models = {c.controller.model for c in s.cases}
     assert models == {Model.MODIFIED, Model.CONVENTIONAL}
     for c in s.cases:
-        assert c.model is Model.MODIFIED and c.controller.gains == control.Gains()
+        assert c.model is Model.MODIFIED and c.controller.gains == control_sliding_mode.Gains()
         assert c.controller.theta_dot_d == 1.0 and c.controller.params == c.params
     assert [c.controller.boundary_layer for c in s.cases[:2]] == [None, None]  # sgn as printed
 

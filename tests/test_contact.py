@@ -1,4 +1,4 @@
-"""Ground contact forces: the numeric ``models.wheel_contact_forces`` against the sympy
+"""Ground contact forces: the numeric ``dynamics_contact.wheel_contact_forces`` against the sympy
 Newton-Euler derivation (``derive.contact_forces``), and physical checks that need neither.
 
 The symbolic derivation takes ~10 s once per process (``derive.contact_forces`` is cached in
@@ -10,9 +10,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from twbr_cli import models
-from twbr_cli.params import RobotParams
-from twbr_cli.state import Idx
+from twbr_cli.dynamics import contact as dynamics_contact
+from twbr_cli.dynamics import models as dynamics_models
+from twbr_cli.dynamics.params import RobotParams
+from twbr_cli.dynamics.state import Idx
 
 PARAMS = (RobotParams.table5(), RobotParams.eq14())
 
@@ -43,11 +44,11 @@ def test_numeric_equals_symbolic(model: str) -> None:
     x = _random_states(rng, n)
     p = _random_params(rng, n)
     tau1, tau2 = rng.uniform(-3, 3, n), rng.uniform(-3, 3, n)
-    got = models.wheel_contact_forces(x, p, tau1, tau2, model)
-    c = models.as_model(model).coupling
+    got = dynamics_contact.wheel_contact_forces(x, p, tau1, tau2, model)
+    c = dynamics_models.as_model(model).coupling
     want = derive.contact_forces_numeric()(x[Idx.gamma], x[Idx.u], x[Idx.theta_dot], x[Idx.gamma_dot],
                                            tau1, tau2, c * np.ones(n), p)
-    for name, value in zip(models.ContactForces._fields, got):
+    for name, value in zip(dynamics_contact.ContactForces._fields, got):
         scale = 1.0 + np.abs(want[name])
         assert np.max(np.abs(value - want[name]) / scale) < 1e-10, name
 
@@ -74,7 +75,7 @@ def test_newton_euler_residuals_are_the_equations_of_motion() -> None:
 @pytest.mark.parametrize("p", PARAMS, ids=["table5", "eq14"])
 def test_rest_upright_splits_the_weight(p: RobotParams) -> None:
     x = np.zeros(7)
-    cf = models.wheel_contact_forces(x, p)
+    cf = dynamics_contact.wheel_contact_forces(x, p)
     half = (p.m_ch + 2 * p.m_w) * p.g / 2
     assert cf.N1 == pytest.approx(half, rel=1e-14)
     assert cf.N2 == pytest.approx(half, rel=1e-14)
@@ -89,13 +90,13 @@ def test_vertical_newton(model: str) -> None:
     p = RobotParams.eq14()
     x = _random_states(rng, 200)
     tau1, tau2 = rng.uniform(-2, 2, 200), rng.uniform(-2, 2, 200)
-    cf = models.wheel_contact_forces(x, p, tau1, tau2, model)
+    cf = dynamics_contact.wheel_contact_forces(x, p, tau1, tau2, model)
 
     def height_rate(state: np.ndarray) -> np.ndarray:  # d/dt (h cos gamma)
         return -p.h * np.sin(state[Idx.gamma]) * state[Idx.gamma_dot]
 
     dt = 1e-6
-    xdot = models.rhs(0.0, x, p, (tau1, tau2), model)
+    xdot = dynamics_models.rhs(0.0, x, p, (tau1, tau2), model)
     zdd = (height_rate(x + dt * xdot) - height_rate(x - dt * xdot)) / (2 * dt)
     want = (p.m_ch + 2 * p.m_w) * p.g + p.m_ch * zdd
     np.testing.assert_allclose(cf.N1 + cf.N2, want, rtol=1e-6, atol=1e-6)
@@ -110,15 +111,15 @@ def test_steady_turn_loads_the_outer_wheel(p: RobotParams) -> None:
     u, thd = 3.0, 0.8
     x = np.array([0.0, 0.0, 0.0, 0.0, u, thd, 0.0])
     for model in ("modified", "conventional"):
-        udot, thdd, gdd = models.speed_derivatives(x, p, 0.0, 0.0, model)
+        udot, thdd, gdd = dynamics_models.speed_derivatives(x, p, 0.0, 0.0, model)
         assert udot == 0 and thdd == 0 and gdd == 0
-        cf = models.wheel_contact_forces(x, p, model=model)
+        cf = dynamics_contact.wheel_contact_forces(x, p, model=model)
         assert cf.N2 > cf.N1
         transfer = ((p.m_ch * (p.r_w + p.h) + 2 * p.m_w * p.r_w) * u * thd + 2 * p.I_1w * u * thd / p.r_w) / p.l
         assert cf.N2 - cf.N1 == pytest.approx(transfer, rel=1e-12)
         assert cf.N1 + cf.N2 == pytest.approx((p.m_ch + 2 * p.m_w) * p.g, rel=1e-14)
         assert cf.F_y == pytest.approx((p.m_ch + 2 * p.m_w) * u * thd, rel=1e-14)  # centripetal
-    mirrored = models.wheel_contact_forces(np.array([0, 0, 0, 0, u, -thd, 0.0]), p)
+    mirrored = dynamics_contact.wheel_contact_forces(np.array([0, 0, 0, 0, u, -thd, 0.0]), p)
     assert mirrored.N1 > mirrored.N2  # turning right loads wheel 1
 
 
@@ -126,9 +127,9 @@ def test_broadcasts() -> None:
     rng = np.random.default_rng(1)
     x = _random_states(rng, 5)
     p = RobotParams.eq14()
-    batch = models.wheel_contact_forces(x, p, 0.5, -0.2)
+    batch = dynamics_contact.wheel_contact_forces(x, p, 0.5, -0.2)
     for k in range(5):
-        single = models.wheel_contact_forces(x[:, k], p, 0.5, -0.2)
+        single = dynamics_contact.wheel_contact_forces(x[:, k], p, 0.5, -0.2)
         for a, b in zip(batch, single):
             assert np.shape(a) == (5,)
             assert a[k] == pytest.approx(float(b), rel=1e-15, abs=1e-12)

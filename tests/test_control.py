@@ -12,13 +12,16 @@ import math
 import numpy as np
 import pytest
 
-from twbr_cli import control as C
-from twbr_cli import models
-from twbr_cli.control import CIdx, ControllerConfig, Gains
-from twbr_cli.models import Model
-from twbr_cli.params import RobotParams
-from twbr_cli.simulate import IntegrationSettings, Trajectory, integrate
-from twbr_cli.state import Idx
+from twbr_cli.control import sliding_mode as control_sliding_mode
+from twbr_cli.control.sliding_mode import CIdx, ControllerConfig, Gains
+from twbr_cli.dynamics import models as dynamics_models
+from twbr_cli.dynamics.models import Model
+from twbr_cli.dynamics.params import RobotParams
+from twbr_cli.dynamics.state import Idx
+from twbr_cli.sim import closed_loop as sim_closed_loop
+from twbr_cli.sim import metrics as sim_metrics
+from twbr_cli.sim.open_loop import integrate
+from twbr_cli.sim.settings import IntegrationSettings, Trajectory
 
 P = RobotParams()
 P_OTHER = RobotParams(m_ch=4.5, h=0.17, I_yy=0.05, l=0.22, r_w=0.28, I_1w=0.02)
@@ -35,14 +38,14 @@ def random_states(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     x[Idx.u] = rng.normal(0, 2, n)
     x[Idx.theta_dot] = rng.normal(0, 1.5, n)
     x[Idx.gamma_dot] = rng.normal(0, 1.5, n)
-    z = rng.normal(0, 1, (C.N_CTRL, n))
+    z = rng.normal(0, 1, (control_sliding_mode.N_CTRL, n))
     return x, z
 
 
 def sdots_on_own_model(x: np.ndarray, z: np.ndarray, cfg: ControllerConfig):
     """Apply control_step's torques to the controller's own model; return s and sdot."""
-    tau1, tau2, (s1, s2, s3), z_next = C.control_step(0.0, x, z, cfg)
-    udot, thdd, gdd = models.speed_derivatives(x, cfg.params, tau1, tau2, cfg.model)
+    tau1, tau2, (s1, s2, s3), z_next = control_sliding_mode.control_step(0.0, x, z, cfg)
+    udot, thdd, gdd = dynamics_models.speed_derivatives(x, cfg.params, tau1, tau2, cfg.model)
     g = cfg.gains
     udot_d = (z_next[CIdx.u_d] - z[CIdx.u_d]) / cfg.dt
     e4 = x[Idx.u] - z[CIdx.u_d]
@@ -62,8 +65,8 @@ def test_zero_dynamics_is_exact_elimination(model: Model, params: RobotParams) -
     x, _ = random_states(64, seed=1)
     rng = np.random.default_rng(2)
     tau1, tau2 = rng.normal(0, 3, 64), rng.normal(0, 3, 64)
-    udot, _, gdd = models.speed_derivatives(x, params, tau1, tau2, model)
-    c = C.zero_dynamics_terms(x[Idx.gamma], params, model)
+    udot, _, gdd = dynamics_models.speed_derivatives(x, params, tau1, tau2, model)
+    c = control_sliding_mode.zero_dynamics_terms(x[Idx.gamma], params, model)
     thd, gd = x[Idx.theta_dot], x[Idx.gamma_dot]
     pred = c["a_th"] * thd**2 + c["a_gd"] * gd**2 + c["a_g"] * params.g + c["b"] * udot
     np.testing.assert_allclose(pred, gdd, rtol=1e-10, atol=1e-10)
@@ -74,9 +77,9 @@ def test_zero_dynamics_is_exact_elimination(model: Model, params: RobotParams) -
 def test_controller_lambda_theta_follows_its_model() -> None:
     """The CM controller lacks the modified term; the MM one has -m_ch h sin(g)/J."""
     gamma = np.linspace(-1.0, 1.0, 9)
-    mm = models.control_affine_terms(gamma, P, Model.MODIFIED)
-    cm = models.control_affine_terms(gamma, P, Model.CONVENTIONAL)
-    _, _, J, _ = models.mass_matrix_entries(gamma, P)
+    mm = dynamics_models.control_affine_terms(gamma, P, Model.MODIFIED)
+    cm = dynamics_models.control_affine_terms(gamma, P, Model.CONVENTIONAL)
+    _, _, J, _ = dynamics_models.mass_matrix_entries(gamma, P)
     np.testing.assert_allclose(mm["Lambda_theta"], -P.m_ch * P.h * np.sin(gamma) / J, rtol=1e-12, atol=1e-15)
     np.testing.assert_array_equal(cm["Lambda_theta"], 0.0)
     for key in ("X_u", "X_gamma", "X_theta", "Psi_theta", "Lambda_u"):
@@ -99,10 +102,10 @@ def test_reaching_laws_hold_on_own_model(
     x, z = random_states(200, seed=3)
     (s1, s2, s3), (s1d, s2d, s3d), e4dot = sdots_on_own_model(x, z, cfg)
     g = cfg.gains
-    sw = lambda s: C.switch(s, boundary_layer)  # noqa: E731
+    sw = lambda s: control_sliding_mode.switch(s, boundary_layer)  # noqa: E731
     np.testing.assert_allclose(s1d, -g.k1 * sw(s1) - g.k2 * s1, rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(s3d, -g.k5 * sw(s3) - g.k6 * s3, rtol=1e-9, atol=1e-9)
-    b = C.zero_dynamics_terms(x[Idx.gamma], params, model)["b"]
+    b = control_sliding_mode.zero_dynamics_terms(x[Idx.gamma], params, model)["b"]
     np.testing.assert_allclose(s2d, -g.k3 * sw(s2) - g.k4 * s2 + b * e4dot, rtol=1e-9, atol=1e-8)
 
 
@@ -111,12 +114,12 @@ def test_eq38_c1_term_kept() -> None:
     by exactly c1 e4; twbr's tau_v keeps the term and the law holds."""
     cfg = ControllerConfig(model=Model.MODIFIED, params=P)
     x, z = random_states(50, seed=4)
-    out = C.control_law(x, z, cfg)
-    c = models.control_affine_terms(x[Idx.gamma], P, cfg.model)
+    out = control_sliding_mode.control_law(x, z, cfg)
+    c = dynamics_models.control_affine_terms(x[Idx.gamma], P, cfg.model)
     e4 = x[Idx.u] - z[CIdx.u_d]
     tau_v_printed = out.tau_v + cfg.gains.c1 * e4 / c["X_u"]
-    udot_ours, _, _ = models.speed_derivatives(x, P, out.tau1, out.tau2, cfg.model)
-    udot_printed, _, _ = models.speed_derivatives(x, P, 0.5 * (tau_v_printed + out.tau_w),
+    udot_ours, _, _ = dynamics_models.speed_derivatives(x, P, out.tau1, out.tau2, cfg.model)
+    udot_printed, _, _ = dynamics_models.speed_derivatives(x, P, 0.5 * (tau_v_printed + out.tau_w),
                                                   0.5 * (tau_v_printed - out.tau_w), cfg.model)
     law = -cfg.gains.k1 * np.sign(out.s1) - cfg.gains.k2 * out.s1
     s1dot = lambda udot: udot - out.udot_d + cfg.gains.c1 * e4  # noqa: E731
@@ -141,10 +144,10 @@ def test_cm_controller_on_mm_plant_misses_exactly_the_modified_term() -> None:
     """On the MM plant, a CM controller's s3 law is off by the plant's Lambda_theta thd u."""
     cfg = ControllerConfig(model=Model.CONVENTIONAL, params=P)
     x, z = random_states(100, seed=6)
-    tau1, tau2, (_, _, s3), _ = C.control_step(0.0, x, z, cfg)
-    _, thdd, _ = models.speed_derivatives(x, P, tau1, tau2, Model.MODIFIED)
+    tau1, tau2, (_, _, s3), _ = control_sliding_mode.control_step(0.0, x, z, cfg)
+    _, thdd, _ = dynamics_models.speed_derivatives(x, P, tau1, tau2, Model.MODIFIED)
     s3d = thdd + cfg.gains.c3 * (x[Idx.theta_dot] - cfg.theta_dot_d)
-    lam = models.control_affine_terms(x[Idx.gamma], P, Model.MODIFIED)["Lambda_theta"]
+    lam = dynamics_models.control_affine_terms(x[Idx.gamma], P, Model.MODIFIED)["Lambda_theta"]
     expected = -cfg.gains.k5 * np.sign(s3) - cfg.gains.k6 * s3 + lam * x[Idx.theta_dot] * x[Idx.u]
     np.testing.assert_allclose(s3d, expected, rtol=1e-9, atol=1e-9)
 
@@ -158,12 +161,12 @@ def test_control_step_broadcasts_over_batch_with_array_gains_and_params() -> Non
     m_ch = np.array([3.0, 3.99, 4.5, 5.0, 3.5])
     cfg = ControllerConfig(model=Model.MODIFIED, params=P.replace(m_ch=m_ch), gains=Gains(k1=k1),
                            boundary_layer=0.1, torque_limit=2.0)
-    tau1, tau2, s, z_next = C.control_step(0.0, x, z, cfg)
-    assert tau1.shape == (5,) and z_next.shape == (C.N_CTRL, 5)
+    tau1, tau2, s, z_next = control_sliding_mode.control_step(0.0, x, z, cfg)
+    assert tau1.shape == (5,) and z_next.shape == (control_sliding_mode.N_CTRL, 5)
     for i in range(5):
         cfg_i = ControllerConfig(model=Model.MODIFIED, params=P.replace(m_ch=float(m_ch[i])),
                                  gains=Gains(k1=float(k1[i])), boundary_layer=0.1, torque_limit=2.0)
-        t1, t2, si, zi = C.control_step(0.0, x[:, i], z[:, i], cfg_i)
+        t1, t2, si, zi = control_sliding_mode.control_step(0.0, x[:, i], z[:, i], cfg_i)
         np.testing.assert_allclose([tau1[i], tau2[i]], [t1, t2], rtol=1e-13, atol=1e-14)
         np.testing.assert_allclose([v[i] for v in s], si, rtol=1e-13, atol=1e-14)
         np.testing.assert_allclose(z_next[:, i], zi, rtol=1e-13, atol=1e-14)
@@ -173,10 +176,10 @@ def test_control_step_broadcasts_over_batch_with_array_gains_and_params() -> Non
 def test_torque_split_and_initial_state() -> None:
     cfg = ControllerConfig(model=Model.MODIFIED, params=P)
     x, z = random_states(20, seed=8)
-    out = C.control_law(x, z, cfg)
+    out = control_sliding_mode.control_law(x, z, cfg)
     np.testing.assert_allclose(out.tau1 + out.tau2, out.tau_v, rtol=1e-13, atol=1e-13)
     np.testing.assert_allclose(out.tau1 - out.tau2, out.tau_w, rtol=1e-13, atol=1e-13)
-    z0 = C.initial_controller_state(x, cfg)
+    z0 = control_sliding_mode.initial_controller_state(x, cfg)
     assert z0.shape == (4, 20)
     np.testing.assert_array_equal(z0[CIdx.u_d], x[Idx.u])
     np.testing.assert_array_equal(z0[CIdx.theta_d], x[Idx.theta])
@@ -194,7 +197,7 @@ def test_config_validation() -> None:
         Gains(k3=-1.0)
     assert ControllerConfig(model="CM").model is Model.CONVENTIONAL
     with pytest.raises(ValueError, match="whole multiples"):
-        C.control_grid(IntegrationSettings(t_end=1.0, sample_dt=0.0015), ControllerConfig(model="MM"))
+        sim_closed_loop.control_grid(IntegrationSettings(t_end=1.0, sample_dt=0.0015), ControllerConfig(model="MM"))
 
 
 # ----------------------------------------------------------------------- digital closed loop
@@ -213,7 +216,7 @@ def test_digital_loop_follows_reaching_law_on_own_model(model: Model) -> None:
     """No mismatch: s3 follows the analytic reaching-law solution to sampling accuracy, and s1
     stays in its sliding band of width ~ k1 dt from its start at 0."""
     cfg = ControllerConfig(model=model, params=P)
-    tr = C.simulate_closed_loop(model, P, PAPER_X0, cfg, IntegrationSettings(t_end=3.0, sample_dt=0.01))
+    tr = sim_closed_loop.simulate_closed_loop(model, P, PAPER_X0, cfg, IntegrationSettings(t_end=3.0, sample_dt=0.01))
     s3 = tr.extra["s3"]
     g = cfg.gains
     np.testing.assert_allclose(s3, reaching_solution(s3[0], g.k5, g.k6, tr.t), atol=5 * g.k5 * cfg.dt)
@@ -226,17 +229,17 @@ def test_rk4_plant_matches_solve_ivp_on_the_held_torques() -> None:
     reproduces the RK4 states to 1e-8, and halving the RK4 step cuts the error ~16x (order 4)."""
     cfg = ControllerConfig(model=Model.MODIFIED, params=P)
     settings = IntegrationSettings(t_end=1.0, sample_dt=cfg.dt)  # record every held torque
-    tr = C.simulate_closed_loop(Model.MODIFIED, P, PAPER_X0, cfg, settings)
+    tr = sim_closed_loop.simulate_closed_loop(Model.MODIFIED, P, PAPER_X0, cfg, settings)
     ref = IntegrationSettings(t_end=1.0, sample_dt=cfg.dt, rtol=1e-13, atol=1e-13)
     x_ref, x1, x2 = PAPER_X0.copy(), PAPER_X0.copy(), PAPER_X0.copy()
     err1 = err2 = 0.0
     for k in range(tr.t.size - 1):
         tau = (tr.extra["tau1"][k], tr.extra["tau2"][k])
-        sol = integrate(lambda t, y, tau=tau: models.rhs(t, y, P, tau, 1.0), x_ref, ref, "replay",
+        sol = integrate(lambda t, y, tau=tau: dynamics_models.rhs(t, y, P, tau, 1.0), x_ref, ref, "replay",
                         t_span=(tr.t[k], tr.t[k + 1]))
         x_ref = sol.y[:, -1]
-        x1, _ = C.plant_step(x1, tau[0], tau[1], cfg.dt, Model.MODIFIED, P, substeps=1)
-        x2, _ = C.plant_step(x2, tau[0], tau[1], cfg.dt, Model.MODIFIED, P, substeps=2)
+        x1, _ = sim_closed_loop.plant_step(x1, tau[0], tau[1], cfg.dt, Model.MODIFIED, P, substeps=1)
+        x2, _ = sim_closed_loop.plant_step(x2, tau[0], tau[1], cfg.dt, Model.MODIFIED, P, substeps=2)
         err1 = max(err1, float(np.max(np.abs(x1 - x_ref))))
         err2 = max(err2, float(np.max(np.abs(x2 - x_ref))))
     np.testing.assert_array_equal(x1, tr.states[:, -1])  # the closed loop uses exactly this scheme
@@ -247,8 +250,8 @@ def test_rk4_plant_matches_solve_ivp_on_the_held_torques() -> None:
 def test_solve_ivp_integrator_option_agrees() -> None:
     cfg = ControllerConfig(model=Model.MODIFIED, params=P, boundary_layer=0.05)
     s = IntegrationSettings(t_end=0.2, sample_dt=0.01, rtol=1e-11, atol=1e-11)
-    a = C.simulate_closed_loop(Model.MODIFIED, P, PAPER_X0, cfg, s)
-    b = C.simulate_closed_loop(Model.MODIFIED, P, PAPER_X0, cfg, s, integrator="solve_ivp")
+    a = sim_closed_loop.simulate_closed_loop(Model.MODIFIED, P, PAPER_X0, cfg, s)
+    b = sim_closed_loop.simulate_closed_loop(Model.MODIFIED, P, PAPER_X0, cfg, s, integrator="solve_ivp")
     np.testing.assert_allclose(a.states, b.states, rtol=1e-8, atol=1e-9)
 
 
@@ -257,7 +260,7 @@ def test_work_energy_residual(plant: Model) -> None:
     """MM plant: E - E0 - W stays at integration error. CM plant: it equals the work of CM's
     spurious power m_ch h sin(g) thd^2 u, which is far from zero (the check can fail)."""
     cfg = ControllerConfig(model=plant, params=P)
-    tr = C.simulate_closed_loop(plant, P, PAPER_X0, cfg, IntegrationSettings(t_end=8.0, sample_dt=0.005))
+    tr = sim_closed_loop.simulate_closed_loop(plant, P, PAPER_X0, cfg, IntegrationSettings(t_end=8.0, sample_dt=0.005))
     res = tr.extra["work_energy_residual"]
     assert tr.extra["work"][-1] > 50.0  # the motors do real work
     if plant is Model.MODIFIED:
@@ -277,7 +280,7 @@ def test_metrics_on_a_synthetic_trajectory() -> None:
     states[Idx.theta_dot] = 1.0 + 0.1 * np.sin(t)
     tau1 = np.where(np.arange(t.size) % 2 == 0, 1.0, -1.0)
     extra = {"tau1": tau1, "tau2": 0.5 * tau1, "work_energy_residual": 1e-3 * np.sin(t)}
-    m = C.closed_loop_metrics(Trajectory(t, states, Model.MODIFIED, P, extra), ControllerConfig(model="MM"))
+    m = sim_metrics.closed_loop_metrics(Trajectory(t, states, Model.MODIFIED, P, extra), ControllerConfig(model="MM"))
     assert m["settle_time_gamma"] == pytest.approx(np.log(50.0), abs=0.011)
     late = t >= 5.0
     assert m["max_abs_theta_dot_error"] == pytest.approx(np.max(np.abs(0.1 * np.sin(t[late]))))
@@ -287,19 +290,19 @@ def test_metrics_on_a_synthetic_trajectory() -> None:
     assert m["work_energy_residual"] == pytest.approx(1e-3, rel=1e-3)
     assert m["balanced"] and m["final_abs_gamma"] < 1e-4
     states[Idx.gamma, -1] = 0.02
-    m = C.closed_loop_metrics(Trajectory(t, states, Model.MODIFIED, P, extra), ControllerConfig(model="MM"))
+    m = sim_metrics.closed_loop_metrics(Trajectory(t, states, Model.MODIFIED, P, extra), ControllerConfig(model="MM"))
     assert not m["balanced"] and math.isnan(m["settle_time_gamma"])
 
 
 def test_boundary_layer_and_torque_limit_act() -> None:
     s = IntegrationSettings(t_end=4.0, sample_dt=0.01)
     base = ControllerConfig(model=Model.MODIFIED, params=P)
-    m_sgn = C.closed_loop_metrics(C.simulate_closed_loop("MM", P, PAPER_X0, base, s), base)
+    m_sgn = sim_metrics.closed_loop_metrics(sim_closed_loop.simulate_closed_loop("MM", P, PAPER_X0, base, s), base)
     smooth = base.replace(boundary_layer=0.05)
-    m_bl = C.closed_loop_metrics(C.simulate_closed_loop("MM", P, PAPER_X0, smooth, s), smooth)
+    m_bl = sim_metrics.closed_loop_metrics(sim_closed_loop.simulate_closed_loop("MM", P, PAPER_X0, smooth, s), smooth)
     assert m_bl["torque_total_variation_per_s"] < 0.05 * m_sgn["torque_total_variation_per_s"]
     limited = base.replace(torque_limit=1.5)
-    m_lim = C.closed_loop_metrics(C.simulate_closed_loop("MM", P, PAPER_X0, limited, s), limited)
+    m_lim = sim_metrics.closed_loop_metrics(sim_closed_loop.simulate_closed_loop("MM", P, PAPER_X0, limited, s), limited)
     assert m_sgn["peak_abs_tau2"] > 1.5
     assert m_lim["peak_abs_tau1"] <= 1.5 and m_lim["peak_abs_tau2"] <= 1.5
 
@@ -313,8 +316,8 @@ def paper_runs() -> dict[str, tuple[Trajectory, dict]]:
     runs = {}
     for ctrl in (Model.MODIFIED, Model.CONVENTIONAL):
         cfg = ControllerConfig(model=ctrl, params=P)
-        tr = C.simulate_closed_loop(Model.MODIFIED, P, PAPER_X0, cfg, s, label=ctrl.short)
-        runs[ctrl.short] = (tr, C.closed_loop_metrics(tr, cfg))
+        tr = sim_closed_loop.simulate_closed_loop(Model.MODIFIED, P, PAPER_X0, cfg, s, label=ctrl.short)
+        runs[ctrl.short] = (tr, sim_metrics.closed_loop_metrics(tr, cfg))
     return runs
 
 
@@ -340,8 +343,8 @@ def test_paper_only_mm_controller_follows_the_path(paper_runs) -> None:
     e1_mm = tr_mm.states[Idx.theta] - tr_mm.extra["theta_d"]
     e1_cm = tr_cm.states[Idx.theta] - tr_cm.extra["theta_d"]
     assert np.max(np.abs(e1_cm)) > 3 * np.max(np.abs(e1_mm))
-    centre = C.turn_centre(tr_mm.states[:, -1])
-    centre_cm = C.turn_centre(tr_cm.states[:, -1])
+    centre = sim_metrics.turn_centre(tr_mm.states[:, -1])
+    centre_cm = sim_metrics.turn_centre(tr_cm.states[:, -1])
     assert np.hypot(*(centre_cm - centre)) > 5.0
 
 
@@ -349,10 +352,10 @@ def test_envelopes_hold_the_full_rate_range() -> None:
     """Output samples every 10 control samples alias sgn's period-2 chattering; the recorded
     envelopes hold the range over every control sample (checked against a full-rate run)."""
     cfg = ControllerConfig(model=Model.MODIFIED, params=P)
-    full = C.simulate_closed_loop("MM", P, PAPER_X0, cfg, IntegrationSettings(t_end=1.0, sample_dt=cfg.dt))
-    coarse = C.simulate_closed_loop("MM", P, PAPER_X0, cfg, IntegrationSettings(t_end=1.0, sample_dt=0.01))
+    full = sim_closed_loop.simulate_closed_loop("MM", P, PAPER_X0, cfg, IntegrationSettings(t_end=1.0, sample_dt=cfg.dt))
+    coarse = sim_closed_loop.simulate_closed_loop("MM", P, PAPER_X0, cfg, IntegrationSettings(t_end=1.0, sample_dt=0.01))
     np.testing.assert_array_equal(coarse.states, full.states[:, ::10])
-    for key in C.ENVELOPE_LABELS:
+    for key in sim_closed_loop.ENVELOPE_LABELS:
         v = full.extra[key]
         lo = [v[0]] + [v[10 * (j - 1): 10 * j + 1].min() for j in range(1, coarse.t.size)]
         hi = [v[0]] + [v[10 * (j - 1): 10 * j + 1].max() for j in range(1, coarse.t.size)]
@@ -367,9 +370,9 @@ def test_diverging_loop_is_a_clear_simulation_error() -> None:
     plant does not cancel, feeds the yaw rate back on itself (thdd ~ +m_ch h sin(g) u thd / J),
     and the yaw rate runs away within 2 s. That is reported as one error naming the case and
     the time, with no numpy warnings on the way (warnings are errors in this suite)."""
-    from twbr_cli.simulate import SimulationError
+    from twbr_cli.sim.settings import SimulationError
 
     cfg = ControllerConfig(model=Model.MODIFIED, params=P)
     with pytest.raises(SimulationError, match=r"case 'mm-on-cm': state became non-finite at t = 1\.\d+ s"):
-        C.simulate_closed_loop(Model.CONVENTIONAL, P, PAPER_X0, cfg,
+        sim_closed_loop.simulate_closed_loop(Model.CONVENTIONAL, P, PAPER_X0, cfg,
                                IntegrationSettings(t_end=3.0, sample_dt=0.01), label="mm-on-cm")

@@ -17,9 +17,11 @@ sm = pytest.importorskip("sympy")
 
 from typer.testing import CliRunner  # noqa: E402
 
-from twbr_cli import derive, errata, models  # noqa: E402
+from twbr_cli import derive  # noqa: E402
+from twbr_cli.analysis import errata  # noqa: E402
 from twbr_cli.cli import app  # noqa: E402
-from twbr_cli.params import PARAM_KEYS, RobotParams  # noqa: E402
+from twbr_cli.dynamics import models as dynamics_models  # noqa: E402
+from twbr_cli.dynamics.params import PARAM_KEYS, RobotParams  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 S = derive.symbols() if derive.sm is not None else {}
@@ -125,13 +127,13 @@ def test_chassis_kinematics_eq19_eq20() -> None:
 
 
 # ---------------------------------------------------------------------------------------------
-# Kane = Lagrange = models.py
+# Kane = Lagrange = dynamics_models.py
 # ---------------------------------------------------------------------------------------------
 
 
 @pytest.mark.slow
 def test_kane_equals_lagrange_equals_models_doc() -> None:
-    """Both derivations, from scratch, give the same M and f, equal to models.py's documented
+    """Both derivations, from scratch, give the same M and f, equal to dynamics_models.py's documented
     equations (MM, general I_1w); the cached derivation equals the fresh one."""
     M_k, f_k = derive.derive_kane()
     M_l, f_l = derive.derive_lagrange()
@@ -157,20 +159,20 @@ def test_cached_equations_are_models_doc_for_both_models() -> None:
 
 
 def test_derivation_matches_speed_derivatives_numerically() -> None:
-    """The lambdified derivation solved numerically equals models.speed_derivatives (MM, CM)."""
+    """The lambdified derivation solved numerically equals dynamics_models.speed_derivatives (MM, CM)."""
     rng = np.random.default_rng(7)
     state, p, tau1, tau2 = derive._random_cases(300, rng)
     pargs = [np.asarray(getattr(p, k), dtype=float) for k in PARAM_KEYS]
-    for model in models.Model:
+    for model in dynamics_models.Model:
         c = np.full(300, model.coupling)
         for method in ("kane", "lagrange"):
             fM, ff, _ = derive._numeric_equations(method)
             args = [state[3], state[4], state[5], state[6], tau1, tau2, c] + pargs
             M, f = fM(*args), ff(*args)[:, 0]
             vdot = np.linalg.solve(np.moveaxis(M, -1, 0), np.moveaxis(f, -1, 0)[..., None])[..., 0].T
-            ref = np.array(models.speed_derivatives(state, p, tau1, tau2, model))
+            ref = np.array(dynamics_models.speed_derivatives(state, p, tau1, tau2, model))
             np.testing.assert_allclose(vdot, ref, rtol=1e-11, atol=1e-11 * np.max(np.abs(ref)))
-            np.testing.assert_allclose(M, models.mass_matrix(state, p), rtol=1e-13, atol=1e-15)
+            np.testing.assert_allclose(M, dynamics_models.mass_matrix(state, p), rtol=1e-13, atol=1e-15)
 
 
 def test_check_models_passes_and_catches_a_missing_term(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -178,18 +180,18 @@ def test_check_models_passes_and_catches_a_missing_term(monkeypatch: pytest.Monk
     assert set(residuals) == {"mass_matrix", "forcing", "speed_derivatives", "control_affine_terms", "energy"}
     assert max(residuals.values()) < derive.CHECK_TOLERANCE
     assert derive.check_models(samples=500, seed=1) == max(residuals.values())
-    real = models.forcing
+    real = dynamics_models.forcing
 
-    def forcing_without_gyro(state, p, tau1=0.0, tau2=0.0, model=models.Model.MODIFIED):
+    def forcing_without_gyro(state, p, tau1=0.0, tau2=0.0, model=dynamics_models.Model.MODIFIED):
         f_u, f_th, f_g = real(state, p, tau1, tau2, model)
         g = state[3]
         return f_u, f_th + p.K_gamma * np.sin(2 * g) * state[6] * state[5], f_g
 
-    monkeypatch.setattr(models, "forcing", forcing_without_gyro)
+    monkeypatch.setattr(dynamics_models, "forcing", forcing_without_gyro)
     assert derive.check_models(samples=200, seed=1) > 1e-3
     monkeypatch.undo()
-    real_U = models.potential_energy
-    monkeypatch.setattr(models, "potential_energy", lambda state, p: real_U(state, p) * (1 + 1e-6))
+    real_U = dynamics_models.potential_energy
+    monkeypatch.setattr(dynamics_models, "potential_energy", lambda state, p: real_U(state, p) * (1 + 1e-6))
     assert derive.check_residuals(samples=50)["energy"] > 1e-7
 
 
@@ -307,9 +309,9 @@ def test_initial_energies() -> None:
     assert abs(U14 - 9.78) > 1.9  # the paper's 9.78 J is not reproduced with Table 5
     T14h, U14h = energies(RobotParams.eq14().replace(h=0.25))  # the hypothesis, not a finding
     assert int(T14h * 100) / 100 == 57.57 and int(U14h * 100) / 100 == 9.78
-    # and models.py computes the same energies from its own M
+    # and dynamics_models.py computes the same energies from its own M
     state = np.array([0, 0, 0, *x0])
-    assert models.kinetic_energy(state, RobotParams.eq14()) == pytest.approx(T14, rel=1e-14)
+    assert dynamics_models.kinetic_energy(state, RobotParams.eq14()) == pytest.approx(T14, rel=1e-14)
 
 
 def test_table5_g_unit() -> None:
@@ -348,7 +350,7 @@ def test_affine_form_is_exact() -> None:
 def test_appendix2_coefficients() -> None:
     """Errata appendix2-lambda-u and appendix2-x-theta: Appendix 2 as printed vs derived (disc wheels,
     its convention): all agree but Lambda_u (a sign) and X_theta (sign and factor l); and
-    models.control_affine_terms, which the controller uses, equals the derived coefficients."""
+    dynamics_models.control_affine_terms, which the controller uses, equals the derived coefficients."""
     derived = derive.appendix2_coefficients("modified", disc_wheels=True)
     printed = derive.appendix2_printed()
     agree = {k for k in derive.AFFINE_NAMES if _zero(derived[k] - printed[k])}
@@ -363,19 +365,19 @@ def test_appendix2_coefficients() -> None:
     A_th = printed["X_theta"] * r_w  # 1/A_theta
     assert _zero(derived["X_theta"] + l * printed["X_theta"])
     assert _zero(derived["X_theta"] + l / r_w * A_th)
-    # models.control_affine_terms (probed from the numerical model) = the derivation, lambdified
+    # dynamics_models.control_affine_terms (probed from the numerical model) = the derivation, lambdified
     rng = np.random.default_rng(3)
     n = 400
     base = RobotParams.table5()
     p = RobotParams(**{k: getattr(base, k) * rng.uniform(0.5, 2.0, n) for k in PARAM_KEYS})
     gam = rng.uniform(-np.pi, np.pi, n)
-    for model in models.Model:
-        ref = models.control_affine_terms(gam, p, model)
+    for model in dynamics_models.Model:
+        ref = dynamics_models.control_affine_terms(gam, p, model)
         der = derive.appendix2_numeric(gam, p, model.value)
-        for k in models.AFFINE_TERMS:
+        for k in dynamics_models.AFFINE_TERMS:
             scale = np.max(np.abs(der[k])) + 1e-300
             np.testing.assert_allclose(ref[k], der[k], rtol=1e-9, atol=1e-11 * scale, err_msg=f"{model} {k}")
-    assert tuple(models.AFFINE_TERMS) == derive.AFFINE_NAMES
+    assert tuple(dynamics_models.AFFINE_TERMS) == derive.AFFINE_NAMES
 
 
 @pytest.mark.slow
@@ -409,11 +411,11 @@ def test_zero_dynamics() -> None:
     pa = derive.appendix2_printed()
     assert not _zero(disc["ZD_theta2"] - printed["ZD_theta2"])
     assert _zero(disc["ZD_theta2"] - (pa["Lambda_gamma"] - pa["X_gamma"] * disc["Lambda_u"] / pa["X_u"]))
-    # the controller's own coefficients (models.control_affine_terms) give the same elimination
+    # the controller's own coefficients (dynamics_models.control_affine_terms) give the same elimination
     rng = np.random.default_rng(5)
     gam = rng.uniform(-2.4, 2.4, 200)
     p = RobotParams.table5()
-    ref = models.control_affine_terms(gam, p)
+    ref = dynamics_models.control_affine_terms(gam, p)
     num = derive.appendix2_numeric(gam, p)
     ratio = ref["X_gamma"] / ref["X_u"]
     np.testing.assert_allclose(ref["Psi_gamma"] - ratio * ref["Psi_u"], num["ZD_gamma2"],
@@ -421,7 +423,7 @@ def test_zero_dynamics() -> None:
     np.testing.assert_allclose(ref["Phi_gamma"] - ratio * ref["Phi_u"], num["ZD_g"], rtol=1e-9, atol=1e-12)
     # the elimination is singular where X_u = 0: cos(gamma) = -A_gamma / (r_w m_ch h)
     gam_sing = np.arccos(-p.A_gamma / (p.r_w * p.m_ch * p.h))
-    assert abs(models.control_affine_terms(gam_sing, p)["X_u"]) < 1e-14
+    assert abs(dynamics_models.control_affine_terms(gam_sing, p)["X_u"]) < 1e-14
     assert gam_sing == pytest.approx(2.58, abs=0.005)
 
 
@@ -464,13 +466,13 @@ def test_cli_derive_check_exit_code_and_last_line() -> None:
 
 
 def test_cli_derive_check_fails_on_a_wrong_model(monkeypatch: pytest.MonkeyPatch) -> None:
-    real = models.mass_matrix_entries
+    real = dynamics_models.mass_matrix_entries
 
     def wrong(gamma, p):  # Table 5's I_1w forgotten in M_u: the paper's slip, the other way round
         M_u, B, J, A = real(gamma, p)
         return M_u - 2 * p.I_1w / p.r_w**2, B, J, A
 
-    monkeypatch.setattr(models, "mass_matrix_entries", wrong)
+    monkeypatch.setattr(dynamics_models, "mass_matrix_entries", wrong)
     result = runner.invoke(app, ["derive", "--check", "--samples", "50"])
     assert result.exit_code == 1
     assert float(result.output.strip().splitlines()[-1].split(":")[1]) > 1e-3
@@ -584,8 +586,9 @@ def test_paper_open_loop_lifts_a_wheel(params: RobotParams, lift: float) -> None
     Newton-Euler normal force on wheel 1 (left, inside the turn) falls below zero at t ~ 0.58 s,
     while wheel 2 stays loaded; CM's (non-physical) accelerations keep both wheels loaded over
     the same span."""
-    from twbr_cli.runner import first_crossing
-    from twbr_cli.simulate import IntegrationSettings, simulate_open_loop
+    from twbr_cli.sim.metrics import first_crossing
+    from twbr_cli.sim.open_loop import simulate_open_loop
+    from twbr_cli.sim.settings import IntegrationSettings
 
     settings = IntegrationSettings(t_end=1.0, sample_dt=1e-3)
     forces = derive.contact_forces_numeric()

@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from twbr_cli.params import RobotParams
-from twbr_cli.state import Idx
+from twbr_cli.dynamics.params import RobotParams
+from twbr_cli.dynamics.state import Idx
 
 _PATH = Path(__file__).resolve().parents[1] / "docs" / "fig4_variants.py"
 _spec = importlib.util.spec_from_file_location("fig4_variants", _PATH)

@@ -16,8 +16,11 @@ from typing import Any
 import numpy as np
 import pytest
 
-from twbr_cli import ledger, report, runner
-from twbr_cli.ledger import DIFFERS, FAILS, NOT_CHECKED, REPRODUCES
+from twbr_cli.analysis import ledger
+from twbr_cli.analysis.ledger import DIFFERS, FAILS, NOT_CHECKED, REPRODUCES
+from twbr_cli.records import IndexEntry
+from twbr_cli.report import index as report_index
+from twbr_cli.run import paper as run_paper
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -204,8 +207,8 @@ def test_index_renders_the_ledger() -> None:
     book = ledger.ledger(recs)
     assert book["counts"][FAILS] == 1 and book["counts"][NOT_CHECKED] == 2
     assert [e["id"] for e in book["errata"]] == [e.id for e in ledger.errata.ERRATA]
-    entry = runner.IndexEntry(name=ledger.OPEN, title="open <loop>", href=f"{ledger.OPEN}/index.html", passed=True)
-    html = report.render_index([entry], book)
+    entry = IndexEntry(name=ledger.OPEN, title="open <loop>", href=f"{ledger.OPEN}/index.html", passed=True)
+    html = report_index.render_index([entry], book)
     for cid in CLAIM_IDS:
         assert f"<code>{cid}</code>" in html
     assert 'class="badge st-does-not-reproduce"' in html and 'class="badge st-not-checked"' in html
@@ -213,14 +216,14 @@ def test_index_renders_the_ledger() -> None:
     assert "hypothesis: h = 0.25 m" in html
     assert "open &lt;loop&gt;" in html  # autoescaped
     assert "docs/paper-notes.md" in html
-    assert "<h2>Studies</h2>" in html and 'badge st-' not in report.render_index([entry])
+    assert "<h2>Studies</h2>" in html and 'badge st-' not in report_index.render_index([entry])
     json.dumps(book)
 
 
 @pytest.mark.slow
 def test_reproduce_paper_writes_a_row_for_every_claim(tmp_path: Path) -> None:
     out = tmp_path / "reports"
-    assert runner.reproduce_paper(ROOT / "scenarios", out) is True
+    assert run_paper.reproduce_paper(ROOT / "scenarios", out) is True
     book = json.loads((out / "ledger.json").read_text())
     rows = {r["id"]: r for r in book["claims"]}
     assert list(rows) == CLAIM_IDS

@@ -1,8 +1,8 @@
 """Physics oracles for the models (issue 2, item 9): energy identities, the mass matrix,
 and the straight line on which MM and CM coincide.
 
-The energy identities are checked two ways: through ``models.energy_rate`` and, independently
-of it, by differentiating ``models.total_energy`` numerically along ``models.rhs``.
+The energy identities are checked two ways: through ``dynamics_models.energy_rate`` and, independently
+of it, by differentiating ``dynamics_models.total_energy`` numerically along ``dynamics_models.rhs``.
 """
 
 from __future__ import annotations
@@ -11,11 +11,12 @@ import numpy as np
 import pytest
 from scipy.integrate import simpson
 
-from twbr_cli import models
-from twbr_cli.models import Model
-from twbr_cli.params import PARAM_KEYS, RobotParams
-from twbr_cli.simulate import IntegrationSettings, simulate_open_loop
-from twbr_cli.state import Idx
+from twbr_cli.dynamics import models as dynamics_models
+from twbr_cli.dynamics.models import Model
+from twbr_cli.dynamics.params import PARAM_KEYS, RobotParams
+from twbr_cli.dynamics.state import Idx
+from twbr_cli.sim.open_loop import simulate_open_loop
+from twbr_cli.sim.settings import IntegrationSettings
 
 RNG_SEED = 20240613
 
@@ -41,8 +42,8 @@ def random_params(n: int, rng: np.random.Generator) -> RobotParams:
 
 def numerical_energy_rate(state, p, tau1=0.0, tau2=0.0, model=Model.MODIFIED, eps=1e-6):
     """dE/dt by a central difference of ``total_energy`` along ``rhs`` (independent of energy_rate)."""
-    f = models.rhs(0.0, state, p, (tau1, tau2), model)
-    return (models.total_energy(state + eps * f, p) - models.total_energy(state - eps * f, p)) / (2 * eps)
+    f = dynamics_models.rhs(0.0, state, p, (tau1, tau2), model)
+    return (dynamics_models.total_energy(state + eps * f, p) - dynamics_models.total_energy(state - eps * f, p)) / (2 * eps)
 
 
 @pytest.mark.parametrize("p_kind", ["table5", "eq14", "random"])
@@ -51,8 +52,8 @@ def test_mm_conserves_energy_from_random_states(p_kind: str) -> None:
     n = 400
     x = random_states(n, rng)
     p = {"table5": RobotParams.table5(), "eq14": RobotParams.eq14(), "random": random_params(n, rng)}[p_kind]
-    rate = models.energy_rate(x, p, model=Model.MODIFIED)
-    scale = np.abs(models.total_energy(x, p)) + 1.0
+    rate = dynamics_models.energy_rate(x, p, model=Model.MODIFIED)
+    scale = np.abs(dynamics_models.total_energy(x, p)) + 1.0
     np.testing.assert_allclose(rate / scale, 0.0, atol=1e-12)
     num = numerical_energy_rate(x, p, model=Model.MODIFIED)
     np.testing.assert_allclose(num / scale, 0.0, atol=1e-7)
@@ -73,8 +74,8 @@ def test_cm_energy_rate_is_the_missing_term_pointwise() -> None:
     x = random_states(n, rng)
     p = random_params(n, rng)
     expected = p.m_ch * p.h * np.sin(x[Idx.gamma]) * x[Idx.theta_dot] ** 2 * x[Idx.u]
-    scale = np.abs(expected) + np.abs(models.total_energy(x, p)) + 1.0
-    np.testing.assert_allclose((models.energy_rate(x, p, model=Model.CONVENTIONAL) - expected) / scale, 0, atol=1e-12)
+    scale = np.abs(expected) + np.abs(dynamics_models.total_energy(x, p)) + 1.0
+    np.testing.assert_allclose((dynamics_models.energy_rate(x, p, model=Model.CONVENTIONAL) - expected) / scale, 0, atol=1e-12)
     np.testing.assert_allclose((numerical_energy_rate(x, p, model=Model.CONVENTIONAL) - expected) / scale, 0, atol=1e-7)
 
 
@@ -100,9 +101,9 @@ def test_mm_energy_rate_with_torques_is_motor_power() -> None:
     x = random_states(n, rng)
     p = random_params(n, rng)
     tau1, tau2 = rng.uniform(-3, 3, n), rng.uniform(-3, 3, n)
-    power = models.motor_power(x, p, tau1, tau2)
-    scale = np.abs(power) + np.abs(models.total_energy(x, p)) + 1.0
-    np.testing.assert_allclose((models.energy_rate(x, p, tau1, tau2, Model.MODIFIED) - power) / scale, 0, atol=1e-12)
+    power = dynamics_models.motor_power(x, p, tau1, tau2)
+    scale = np.abs(power) + np.abs(dynamics_models.total_energy(x, p)) + 1.0
+    np.testing.assert_allclose((dynamics_models.energy_rate(x, p, tau1, tau2, Model.MODIFIED) - power) / scale, 0, atol=1e-12)
     num = numerical_energy_rate(x, p, tau1, tau2, Model.MODIFIED)
     np.testing.assert_allclose((num - power) / scale, 0, atol=1e-7)
     assert np.median(np.abs(power)) > 0.1  # torques do real work in this sample
@@ -114,7 +115,7 @@ def test_mm_constant_torque_trajectory_energy_equals_work() -> None:
     tau = (0.7, -0.2)
     settings = IntegrationSettings(t_end=3.0, sample_dt=0.0005, rtol=1e-12, atol=1e-12)
     traj = simulate_open_loop(Model.MODIFIED, p, x0, settings, tau=tau)
-    power = models.motor_power(traj.states, p, *tau)
+    power = dynamics_models.motor_power(traj.states, p, *tau)
     work = simpson(power, x=traj.t)
     e = traj.energy
     assert abs(work) > 0.1
@@ -126,14 +127,14 @@ def test_mass_matrix_is_symmetric_positive_definite() -> None:
     n = 500
     x = random_states(n, rng)
     p = random_params(n, rng)
-    M = np.moveaxis(models.mass_matrix(x, p), -1, 0)  # (n, 3, 3)
+    M = np.moveaxis(dynamics_models.mass_matrix(x, p), -1, 0)  # (n, 3, 3)
     np.testing.assert_array_equal(M, np.swapaxes(M, 1, 2))
     eig = np.linalg.eigvalsh(M)
     assert np.all(eig > 0)
     # and T = 1/2 v^T M v is the kinetic energy the module reports
     v = x[[Idx.u, Idx.theta_dot, Idx.gamma_dot]].T
     T = 0.5 * np.einsum("ni,nij,nj->n", v, M, v)
-    np.testing.assert_allclose(T, models.kinetic_energy(x, p), rtol=1e-13)
+    np.testing.assert_allclose(T, dynamics_models.kinetic_energy(x, p), rtol=1e-13)
 
 
 @pytest.mark.parametrize("theta0", [0.0, 0.7, -2.0])
@@ -166,21 +167,21 @@ def test_turning_separates_mm_from_cm() -> None:
 @pytest.mark.parametrize("model", [Model.MODIFIED, Model.CONVENTIONAL])
 @pytest.mark.parametrize("tau", [(0.0, 0.0), (0.8, -1.3)])
 def test_scalar_rhs_equals_models_rhs(model: Model, tau: tuple[float, float]) -> None:
-    """simulate's fast single-case right-hand side is models.rhs, to rounding."""
-    from twbr_cli.simulate import scalar_rhs
+    """simulate's fast single-case right-hand side is dynamics_models.rhs, to rounding."""
+    from twbr_cli.sim.open_loop import scalar_rhs
 
     rng = np.random.default_rng(RNG_SEED + 5)
     for _ in range(50):
         base = RobotParams.table5()
         p = base.replace(**{key: float(getattr(base, key) * rng.uniform(0.3, 3.0)) for key in PARAM_KEYS})
         x = random_states(1, rng)[:, 0]
-        want = models.rhs(0.0, x, p, tau, model)
+        want = dynamics_models.rhs(0.0, x, p, tau, model)
         got = scalar_rhs(p, tau, model)(0.0, x)
         np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-13 * np.max(np.abs(want)))
 
 
 def test_scalar_rhs_non_finite_state_gives_nan() -> None:
-    from twbr_cli.simulate import scalar_rhs
+    from twbr_cli.sim.open_loop import scalar_rhs
 
     x = np.array([0, 0, np.inf, 1.0, 1.0, 0.1, 0.1])
     assert np.all(np.isnan(scalar_rhs(RobotParams.table5())(0.0, x)))

@@ -10,10 +10,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from twbr_cli import report, runner
+from twbr_cli import kinds
+from twbr_cli.analysis import paper as analysis_paper
+from twbr_cli.cli import describe_scenario
+from twbr_cli.config.scenario import load_scenario, parse_scenario
 from twbr_cli.errors import InputError, TwbrError
-from twbr_cli.scenario import load_scenario, parse_scenario
-from twbr_cli.simulate import SimulationError
+from twbr_cli.kinds import open_loop as kinds_open_loop
+from twbr_cli.run import files as run_files
+from twbr_cli.run import paper as run_paper
+from twbr_cli.run import scenario as run_scenario
+from twbr_cli.sim.settings import SimulationError
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(__file__).with_name("data")
@@ -48,7 +54,7 @@ def test_paper_regression(tmp_path: Path) -> None:
     """scenarios/paper-open-loop.yaml against tests/data/paper-open-loop.json (see its tolerances)."""
     golden = json.loads((DATA / "paper-open-loop.json").read_text())
     tol = golden["tolerances"]
-    result = runner.run_scenario_file(ROOT / "scenarios/paper-open-loop.yaml", tmp_path)
+    result = run_scenario.run_scenario_file(ROOT / "scenarios/paper-open-loop.yaml", tmp_path)
     assert result.passed
     summary = json.loads((tmp_path / "paper-open-loop" / "summary.json").read_text())
     assert summary["scenario"] == golden["scenario"] and summary["passed"] is True
@@ -80,7 +86,7 @@ def test_paper_regression(tmp_path: Path) -> None:
 
 
 def test_paper_comparison_eq14() -> None:
-    rows = {r["key"]: r for r in report.paper_comparison(load_scenario(ROOT / "scenarios/paper-open-loop.yaml"))}
+    rows = {r["key"]: r for r in analysis_paper.paper_comparison(load_scenario(ROOT / "scenarios/paper-open-loop.yaml"))}
     t, u, e = rows["initial_kinetic"], rows["initial_potential"], rows["initial_total"]
     assert t["paper"] == 57.57 and u["paper"] == 9.78 and e["paper"] == 67.35
     assert t["ours"] == pytest.approx(57.5531, abs=1e-4) and abs(t["difference"]) < 0.02
@@ -95,7 +101,7 @@ def test_paper_comparison_eq14() -> None:
 
 
 def test_paper_comparison_table5_blames_the_wheel_inertia() -> None:
-    rows = {r["key"]: r for r in report.paper_comparison(load_scenario(ROOT / "scenarios/paper-open-loop-table5.yaml"))}
+    rows = {r["key"]: r for r in analysis_paper.paper_comparison(load_scenario(ROOT / "scenarios/paper-open-loop-table5.yaml"))}
     t = rows["initial_kinetic"]
     assert t["ours"] == pytest.approx(50.63, abs=0.01)
     assert t["status"] == "explained" and "57.553" in t["explanation"]
@@ -107,7 +113,7 @@ def test_paper_comparison_h025_hypothesis_matches_by_truncation() -> None:
     truncated to two decimals; the total as the paper forms it, from the truncated parts."""
     scenario = load_scenario(ROOT / "scenarios/paper-open-loop-h025.yaml")
     assert scenario.params.h == 0.25
-    rows = {r["key"]: r for r in report.paper_comparison(scenario)}
+    rows = {r["key"]: r for r in analysis_paper.paper_comparison(scenario)}
     assert [rows[k]["status"] for k in ("initial_kinetic", "initial_potential", "initial_total")] == [
         "matches", "matches", "matches"]
     assert "truncated" in rows["initial_kinetic"]["explanation"]
@@ -117,18 +123,18 @@ def test_paper_comparison_h025_hypothesis_matches_by_truncation() -> None:
 
 def test_truncation_is_not_a_free_pass() -> None:
     """The eq. (14) scenario (h = 0.2 m) does not match by truncation: 57.553 J -> 57.55."""
-    rows = {r["key"]: r for r in report.paper_comparison(load_scenario(ROOT / "scenarios/paper-open-loop.yaml"))}
+    rows = {r["key"]: r for r in analysis_paper.paper_comparison(load_scenario(ROOT / "scenarios/paper-open-loop.yaml"))}
     assert all(r["status"] != "matches" for r in rows.values())
 
 
 def test_no_paper_section_no_comparison() -> None:
     text = SHORT.format(name="x", cm_expect="not-conserved").replace(
         "paper: {initial_kinetic: 57.57, initial_potential: 9.78, initial_total: 67.35}\n", "")
-    assert report.paper_comparison(parse_scenario(text)) == []
+    assert analysis_paper.paper_comparison(parse_scenario(text)) == []
 
 
 def test_report_contents(tmp_path: Path) -> None:
-    result = runner.run_scenario_file(short_scenario(tmp_path), tmp_path / "out")
+    result = run_scenario.run_scenario_file(short_scenario(tmp_path), tmp_path / "out")
     assert result.passed
     folder = tmp_path / "out" / "short"
     assert sorted(p.name for p in folder.iterdir()) == [
@@ -141,7 +147,7 @@ def test_report_contents(tmp_path: Path) -> None:
     assert html.count("data:image/png;base64,") == 5  # Figs. 4-6 and the normal forces (close-up, whole run)
     assert "Wheel contact" in html and "no-lift assumption" in html
     assert "http://" not in html and "https://" not in html  # opens from disk, no network
-    from twbr_cli import errata
+    from twbr_cli.analysis import errata
 
     for e in errata.ERRATA:  # every field of every erratum is rendered
         for value in (e.id, e.where, e.test, e.status):
@@ -162,10 +168,10 @@ def test_report_contents(tmp_path: Path) -> None:
 
 
 def test_failed_check_still_writes_report(tmp_path: Path) -> None:
-    result = runner.run_scenario_file(short_scenario(tmp_path, cm_expect="conserved"), tmp_path / "out")
+    result = run_scenario.run_scenario_file(short_scenario(tmp_path, cm_expect="conserved"), tmp_path / "out")
     assert not result.passed
     assert [c.passed for c in result.cases] == [True, False]
-    assert "FAIL  CM" in result.describe() and "FAILED" in result.describe()
+    assert "FAIL  CM" in describe_scenario(result) and "FAILED" in describe_scenario(result)
     folder = tmp_path / "out" / "short"
     summary = json.loads((folder / "summary.json").read_text())
     assert summary["passed"] is False and summary["cases"]["CM"]["passed"] is False
@@ -176,15 +182,15 @@ def test_failed_check_still_writes_report(tmp_path: Path) -> None:
 
 def test_previous_report_survives_a_failed_write(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     out = tmp_path / "out"
-    runner.run_scenario_file(short_scenario(tmp_path), out)
+    run_scenario.run_scenario_file(short_scenario(tmp_path), out)
     before = {p.name: p.read_bytes() for p in (out / "short").iterdir()}
 
     def broken(*args, **kwargs):
         raise RuntimeError("renderer crashed")
 
-    monkeypatch.setitem(report.RENDERERS, "open_loop", broken)
+    monkeypatch.setattr(kinds.KINDS["open_loop"], "render", broken)
     with pytest.raises(RuntimeError, match="renderer crashed"):
-        runner.run_scenario_file(short_scenario(tmp_path), out)
+        run_scenario.run_scenario_file(short_scenario(tmp_path), out)
     assert {p.name: p.read_bytes() for p in (out / "short").iterdir()} == before
     assert [p.name for p in out.iterdir()] == ["short"]  # no temporary folders left
 
@@ -193,9 +199,9 @@ def test_simulation_error_is_a_clear_error_and_writes_nothing(tmp_path: Path, mo
     def failing(model, params, x0, settings, tau=(0.0, 0.0), label="case"):
         raise SimulationError(f"case {label!r}: state became non-finite at t = 1.25 s")
 
-    monkeypatch.setattr(runner, "simulate_open_loop", failing)
+    monkeypatch.setattr(kinds_open_loop, "simulate_open_loop", failing)
     with pytest.raises(TwbrError) as info:
-        runner.run_scenario_file(short_scenario(tmp_path), tmp_path / "out")
+        run_scenario.run_scenario_file(short_scenario(tmp_path), tmp_path / "out")
     assert info.value.exit_code == 1
     assert "case 'MM': state became non-finite at t = 1.25 s" in str(info.value)
     assert not (tmp_path / "out").exists()
@@ -207,7 +213,7 @@ def test_replace_dir_swaps_and_cleans(tmp_path: Path) -> None:
     (final / "a").write_text("old")
     new.mkdir()
     (new / "a").write_text("new")
-    runner._replace_dir(new, final)
+    run_files._replace_dir(new, final)
     assert (final / "a").read_text() == "new" and [p.name for p in tmp_path.iterdir()] == ["r"]
 
 
@@ -218,7 +224,7 @@ def test_reproduce_paper_index(tmp_path: Path) -> None:
     short_scenario(scen, "paper-b", cm_expect="conserved")
     short_scenario(scen, "other")  # not paper-*: not run
     out = tmp_path / "reports"
-    assert runner.reproduce_paper(scen, out) is False
+    assert run_paper.reproduce_paper(scen, out) is False
     assert sorted(p.name for p in out.iterdir()) == ["index.html", "ledger.json", "paper-a", "paper-b"]
     index = (out / "index.html").read_text()
     assert 'href="paper-a/index.html"' in index and 'href="paper-b/index.html"' in index
@@ -234,16 +240,18 @@ def test_reproduce_paper_validates_everything_first(tmp_path: Path) -> None:
     short_scenario(scen, "paper-a")
     (scen / "paper-z.yaml").write_text(SHORT.format(name="paper-z", cm_expect="nope"))
     with pytest.raises(InputError) as info:
-        runner.reproduce_paper(scen, tmp_path / "reports")
+        run_paper.reproduce_paper(scen, tmp_path / "reports")
     assert "paper-z.yaml:14: cases[1].expect: must be one of conserved, not-conserved" in str(info.value)
     assert not (tmp_path / "reports").exists()
     with pytest.raises(InputError, match="no paper-"):
-        runner.reproduce_paper(tmp_path, tmp_path / "reports")
+        run_paper.reproduce_paper(tmp_path, tmp_path / "reports")
 
 
 def test_every_case_kind_has_a_parser_runner_and_report() -> None:
     """Adding a case kind means one entry in each registry (scenario, runner, report)."""
-    from twbr_cli import scenario
 
-    assert set(scenario.CASE_KINDS) == set(runner.CASE_RUNNERS)
-    assert set(runner.CASE_RUNNERS) <= set(report.RENDERERS) | {"mixed"}
+
+    for name, kind in kinds.KINDS.items():
+        assert kind.name == name
+        for method in ("parse", "run", "describe", "render", "sweep_metric_names", "sweep_single", "sweep_batch"):
+            assert getattr(type(kind), method) is not getattr(kinds.base.CaseKind, method), (name, method)

@@ -9,10 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from twbr_cli.config.scenario import load_scenario, parse_scenario
+from twbr_cli.dynamics.models import Model
+from twbr_cli.dynamics.params import RobotParams
 from twbr_cli.errors import InputError
-from twbr_cli.models import Model
-from twbr_cli.params import RobotParams
-from twbr_cli.scenario import eval_expression, load_scenario, parse_scenario
+from twbr_cli.schema.located import eval_expression
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -55,8 +56,8 @@ def test_valid_scenario_parses() -> None:
     assert [c.id for c in s.cases] == ["MM", "CM"]
     assert [c.model for c in s.cases] == [Model.MODIFIED, Model.CONVENTIONAL]
     assert s.x0[3] == pytest.approx(math.pi / 2)
-    assert s.cases[0].expect.kind == "conserved" and s.cases[0].expect.tolerance == 1e-8
-    assert s.cases[1].expect is None
+    assert s.cases[0].checks.kind == "conserved" and s.cases[0].checks.tolerance == 1e-8
+    assert s.cases[1].checks is None
     assert s.settings.t_end == 1.0 and s.settings.method == "DOP853"
 
 

@@ -10,10 +10,16 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from twbr_cli import control, sweep
 from twbr_cli.cli import app
+from twbr_cli.config import sweep as config_sweep
+from twbr_cli.control import sliding_mode as control_sliding_mode
+from twbr_cli.dynamics.models import Model
+from twbr_cli.dynamics.params import RobotParams
 from twbr_cli.errors import InputError
-from twbr_cli.params import RobotParams
+from twbr_cli.kinds.closed_loop import ClosedLoopChecks, ClosedLoopOptions
+from twbr_cli.records import Case
+from twbr_cli.run import sweep as run_sweep
+from twbr_cli.sim import metrics as sim_metrics
 
 BASE = """\
 name: base
@@ -60,7 +66,7 @@ def folder(tmp_path: Path) -> Path:
 
 def test_grid_sweep_writes_csv_and_report(folder: Path) -> None:
     spec = write(folder, "grid.yaml", GRID)
-    res = sweep.run_sweep_file(spec, folder / "out", workers=1, progress=False)
+    res = run_sweep.run_sweep_file(spec, folder / "out", workers=1, )
     rows = read_csv(folder / "out" / "grid" / "results.csv")
     assert len(rows) == 10 == res.n_samples
     assert {"initial_state.gamma", "model", "energy_max_rel_drift", "passed", "final_gamma"} <= set(rows[0])
@@ -75,9 +81,9 @@ def test_grid_sweep_writes_csv_and_report(folder: Path) -> None:
 
 def test_results_do_not_depend_on_workers_or_chunks(folder: Path) -> None:
     spec = write(folder, "grid.yaml", GRID)
-    sweep.run_sweep_file(spec, folder / "a", workers=1, progress=False)
+    run_sweep.run_sweep_file(spec, folder / "a", workers=1, )
     write(folder, "grid.yaml", GRID.replace("chunk_size: 4", "chunk_size: 3"))
-    sweep.run_sweep_file(spec, folder / "b", workers=2, progress=False)
+    run_sweep.run_sweep_file(spec, folder / "b", workers=2, )
     a = (folder / "a" / "grid" / "results.csv").read_text()
     b = (folder / "b" / "grid" / "results.csv").read_text()
     assert a == b
@@ -85,7 +91,7 @@ def test_results_do_not_depend_on_workers_or_chunks(folder: Path) -> None:
 
 def test_interrupted_sweep_resumes(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     spec = write(folder, "grid.yaml", GRID)
-    real = sweep.run_chunk
+    real = run_sweep.run_chunk
     calls = {"n": 0}
 
     def flaky(chunk):
@@ -94,16 +100,16 @@ def test_interrupted_sweep_resumes(folder: Path, monkeypatch: pytest.MonkeyPatch
             raise KeyboardInterrupt
         return real(chunk)
 
-    monkeypatch.setattr(sweep, "run_chunk", flaky)
-    with pytest.raises(sweep.Interrupted, match="2 of 3 chunks kept"):
-        sweep.run_sweep_file(spec, folder / "out", workers=1, progress=False)
+    monkeypatch.setattr(run_sweep, "run_chunk", flaky)
+    with pytest.raises(run_sweep.Interrupted, match="2 of 3 chunks kept"):
+        run_sweep.run_sweep_file(spec, folder / "out", workers=1, )
     assert not (folder / "out" / "grid").exists(), "no half-written report"
     kept = list((folder / "out" / ".grid.partial" / "chunks").glob("chunk-*.npz"))
     assert len(kept) == 2  # two chunks finished before the interruption
-    monkeypatch.setattr(sweep, "run_chunk", real)
-    res = sweep.run_sweep_file(spec, folder / "out", workers=1, progress=False)
+    monkeypatch.setattr(run_sweep, "run_chunk", real)
+    res = run_sweep.run_sweep_file(spec, folder / "out", workers=1, )
     assert res.resumed_chunks == 2
-    sweep.run_sweep_file(spec, folder / "fresh", workers=1, progress=False)
+    run_sweep.run_sweep_file(spec, folder / "fresh", workers=1, )
     assert (folder / "out" / "grid" / "results.csv").read_text() == \
         (folder / "fresh" / "grid" / "results.csv").read_text()
 
@@ -112,9 +118,9 @@ def test_changed_sweep_file_discards_old_chunks(folder: Path, monkeypatch: pytes
     spec = write(folder, "grid.yaml", GRID)
     partial = folder / "out" / ".grid.partial" / "chunks"
     partial.mkdir(parents=True)
-    (partial.parent / "sweep.json").write_text('{"digest": "stale"}')
+    (partial.parent / "config_sweep.json").write_text('{"digest": "stale"}')
     np.savez(partial / "chunk-00000.npz", energy_max_rel_drift=np.full(4, 99.0))
-    sweep.run_sweep_file(spec, folder / "out", workers=1, progress=False)
+    run_sweep.run_sweep_file(spec, folder / "out", workers=1, )
     rows = read_csv(folder / "out" / "grid" / "results.csv")
     assert all(float(r["energy_max_rel_drift"]) < 1 for r in rows)
 
@@ -142,7 +148,7 @@ report:
 
 def test_random_samples_are_seeded_and_relative(folder: Path) -> None:
     path = write(folder, "rnd.yaml", RANDOM)
-    a, b = sweep.load_sweep(path), sweep.load_sweep(path)
+    a, b = config_sweep.load_sweep(path), config_sweep.load_sweep(path)
     for k in a.samples:
         assert np.array_equal(a.samples[k], b.samples[k])
     s = a.samples
@@ -150,7 +156,7 @@ def test_random_samples_are_seeded_and_relative(folder: Path) -> None:
     assert np.allclose(s["params.h"], 0.2 * (1 + s["rel.params.h"]))
     assert np.all(np.abs(s["rel.params.m_ch"]) <= s["error_size"])
     assert np.allclose(s["params.m_ch"], 3.99 * (1 + s["rel.params.m_ch"]))
-    res = sweep.run_sweep(a, folder / "out", workers=1, progress=False)
+    res = run_sweep.run_sweep(a, folder / "out", workers=1, )
     rows = read_csv(folder / "out" / "rnd" / "results.csv")
     assert len(rows) == 40 and res.n_passed == 40  # MM conserves energy for every parameter set
 
@@ -199,14 +205,15 @@ def test_cli_runs_a_sweep(folder: Path) -> None:
     assert "10 samples, 5 passed" in result.output
 
 
-def _closed_loop_base() -> sweep.BaseCase:
+def _closed_loop_base() -> Case:
     p = RobotParams.eq14()
-    cfg = control.ControllerConfig(model="MM", params=p)
+    cfg = control_sliding_mode.ControllerConfig(model="MM", params=p)
     x0 = np.array([0, 0, 0, np.pi / 4, 0, 0, 0.0])
-    from twbr_cli.simulate import IntegrationSettings
+    from twbr_cli.sim.settings import IntegrationSettings
 
     settings = IntegrationSettings(t_end=2.0, sample_dt=0.01)
-    return sweep.BaseCase("closed_loop", sweep.Model.MODIFIED, p, x0, settings, (0.0, 0.0), cfg)
+    return Case(id="base", kind="closed_loop", model=Model.MODIFIED, params=p, x0=x0, settings=settings,
+                controller=cfg, checks=ClosedLoopChecks(), options=ClosedLoopOptions())
 
 
 CLOSED = """\
@@ -229,17 +236,17 @@ def test_closed_loop_sweep_varies_controller_separately(
 ) -> None:
     """Controller parameters, gains and model vary apart from the plant; rows equal direct batch runs."""
     base = _closed_loop_base()
-    monkeypatch.setattr(sweep, "_load_base", lambda path, case: (base, "closed"))
-    spec = sweep.load_sweep(write(folder, "cl.yaml", CLOSED))
+    monkeypatch.setattr(config_sweep, "_load_base", lambda path, case: (base, "closed"))
+    spec = config_sweep.load_sweep(write(folder, "cl.yaml", CLOSED))
     assert spec.n_samples == 32
-    sweep.run_sweep(spec, folder / "out", workers=1, progress=False)
+    run_sweep.run_sweep(spec, folder / "out", workers=1, )
     rows = read_csv(folder / "out" / "cl" / "results.csv")
-    from twbr_cli import batch
+    from twbr_cli.sim import batch
 
     for r in (rows[0], rows[7], rows[13], rows[30]):
         cfg = base.controller.replace(
             model=r["controller.model"], params=base.params.replace(m_ch=float(r["controller.params.m_ch"])),
-            gains=control.Gains(k2=float(r["controller.gains.k2"])), rate_hz=float(r["controller.rate_hz"]))
+            gains=control_sliding_mode.Gains(k2=float(r["controller.gains.k2"])), rate_hz=float(r["controller.rate_hz"]))
         x0 = base.x0.copy()
         x0[3] = float(r["initial_state.gamma"])
         direct = batch.simulate_closed_loop_batch("MM", base.params, x0, cfg, 1.0)
@@ -250,10 +257,10 @@ def test_closed_loop_sweep_varies_controller_separately(
 def test_dask_local_cluster_gives_the_same_results(folder: Path) -> None:
     distributed = pytest.importorskip("distributed")
     spec = write(folder, "grid.yaml", GRID)
-    sweep.run_sweep_file(spec, folder / "local", workers=1, progress=False)
+    run_sweep.run_sweep_file(spec, folder / "local", workers=1, )
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cl:
-        res = sweep.run_sweep_file(spec, folder / "dask", scheduler=cl.scheduler_address, progress=False)
+        res = run_sweep.run_sweep_file(spec, folder / "dask", scheduler=cl.scheduler_address, )
     assert res.n_samples == 10
     assert (folder / "local" / "grid" / "results.csv").read_text() == \
         (folder / "dask" / "grid" / "results.csv").read_text()
@@ -263,7 +270,7 @@ SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 
 
 def test_shipped_tolerance_sweep_loads() -> None:
-    spec = sweep.load_sweep(SCENARIOS / "sweep-tolerance.yaml")
+    spec = config_sweep.load_sweep(SCENARIOS / "sweep-tolerance.yaml")
     assert spec.grid_shape == (2, 9, 1) and spec.simulation.path == "single"
 
 
@@ -271,7 +278,7 @@ def test_shipped_tolerance_sweep_loads() -> None:
 def test_shipped_closed_loop_sweeps_load(name: str) -> None:
     if not (SCENARIOS / "paper-closed-loop.yaml").exists():
         pytest.skip("scenarios/paper-closed-loop.yaml (the closed-loop base) is not in this checkout yet")
-    spec = sweep.load_sweep(SCENARIOS / name)
+    spec = config_sweep.load_sweep(SCENARIOS / name)
     assert spec.base.kind == "closed_loop"
     assert spec.base.controller.model.value == "modified" and spec.base.controller.rate_hz == 1000.0
     if name == "sweep-roa.yaml":
@@ -281,24 +288,24 @@ def test_shipped_closed_loop_sweeps_load(name: str) -> None:
 
 
 def test_closed_loop_periods_are_checked(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(sweep, "_load_base", lambda path, case: (_closed_loop_base(), "closed"))
+    monkeypatch.setattr(config_sweep, "_load_base", lambda path, case: (_closed_loop_base(), "closed"))
     text = CLOSED.replace("controller.rate_hz: [500, 1000]", "controller.rate_hz: [300.5, 1000]")
     with pytest.raises(InputError, match="line 4: simulation.t_end: t_end = 1 s is not a whole number of "
                                          "control "
                                          "periods at 300.5 Hz"):
-        sweep.load_sweep(write(folder, "cl.yaml", text))
+        config_sweep.load_sweep(write(folder, "cl.yaml", text))
 
 
 def test_closed_loop_single_path_matches_batch(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """path: single runs control.simulate_closed_loop per case; the batch path agrees with it."""
+    """path: single runs sim_closed_loop.simulate_closed_loop per case; the batch path agrees with it."""
     base = _closed_loop_base()
-    monkeypatch.setattr(sweep, "_load_base", lambda path, case: (base, "closed"))
+    monkeypatch.setattr(config_sweep, "_load_base", lambda path, case: (base, "closed"))
     text = CLOSED.replace("chunk_size: 3}", "chunk_size: 3, path: PATH}")
     rows = {}
     for path in ("single", "batch"):
         spec_text = text.replace("PATH", path).replace("name: cl", f"name: {path}")
-        spec = sweep.load_sweep(write(folder, f"{path}.yaml", spec_text))
-        sweep.run_sweep(spec, folder / "out", workers=1, progress=False)
+        spec = config_sweep.load_sweep(write(folder, f"{path}.yaml", spec_text))
+        run_sweep.run_sweep(spec, folder / "out", workers=1, )
         rows[path] = read_csv(folder / "out" / path / "results.csv")
     for a, b in zip(rows["single"], rows["batch"]):
         assert float(a["final_gamma"]) == pytest.approx(float(b["final_gamma"]), abs=1e-9)
@@ -315,7 +322,7 @@ def test_bad_workers_or_scheduler_exit_2_and_write_nothing(folder: Path) -> None
 
 
 def test_colour_scale_is_log_for_values_spanning_decades() -> None:
-    from twbr_cli.sweep_report import colour_scale
+    from twbr_cli.report.sweep import colour_scale
 
     assert colour_scale(np.array([1e-5, 1e-3, 400.0, np.nan]))[0] == "log"
     assert colour_scale(np.array([0.05, 2.0, 10.0]))[0] == "linear"  # under three decades (a settle time)
@@ -323,7 +330,7 @@ def test_colour_scale_is_log_for_values_spanning_decades() -> None:
 
 
 def test_heatmaps_say_their_scale_and_mark_non_finite_cells() -> None:
-    from twbr_cli.sweep_report import heatmap
+    from twbr_cli.report.sweep import heatmap
 
     table = {"a": np.repeat([0.0, 1.0, 2.0], 3), "b": np.tile([0.0, 1.0, 2.0], 3),
              "final_abs_gamma": np.array([1e-5, 1e-4, 1e-3, 1e-2, 0.1, 1, 10, 400, np.nan]),
@@ -340,14 +347,14 @@ def test_heatmaps_say_their_scale_and_mark_non_finite_cells() -> None:
 
 def test_closed_loop_report_counts_outcomes(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     base = _closed_loop_base()
-    monkeypatch.setattr(sweep, "_load_base", lambda path, case: (base, "closed"))
+    monkeypatch.setattr(config_sweep, "_load_base", lambda path, case: (base, "closed"))
     maps = [f"    - {{x: initial_state.gamma, y: controller.params.m_ch, value: {v}}}\n"
             for v in ("outcome", "balanced")]
     text = CLOSED + "report:\n  heatmaps:\n" + "".join(maps)
-    spec = sweep.load_sweep(write(folder, "cl.yaml", text))
-    sweep.run_sweep(spec, folder / "out", workers=1, progress=False)
+    spec = config_sweep.load_sweep(write(folder, "cl.yaml", text))
+    run_sweep.run_sweep(spec, folder / "out", workers=1, )
     rows = read_csv(folder / "out" / "cl" / "results.csv")
-    counts = {name: sum(float(r["outcome"]) == i for r in rows) for i, name in enumerate(control.OUTCOMES)}
+    counts = {name: sum(float(r["outcome"]) == i for r in rows) for i, name in enumerate(sim_metrics.OUTCOMES)}
     html = (folder / "out" / "cl" / "index.html").read_text()
     assert "How the runs ended" in html and html.count("data:image/png;base64,") == 2
     for name, n in counts.items():
@@ -356,7 +363,7 @@ def test_closed_loop_report_counts_outcomes(folder: Path, monkeypatch: pytest.Mo
 
 
 def test_heatmap_axis_over_decades_is_logarithmic() -> None:
-    from twbr_cli.sweep_report import heatmap
+    from twbr_cli.report.sweep import heatmap
 
     table = {"integration.rtol": np.tile(np.logspace(-12, -4, 9), 2),
              "model": np.array(["modified"] * 9 + ["conventional"] * 9, dtype=object),

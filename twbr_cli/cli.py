@@ -7,7 +7,7 @@ and the error's exit code (2: bad input, 1: a failed check or simulation).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -50,13 +50,13 @@ def run(
     ),
 ) -> None:
     """Integrate a scenario's cases, check energy, and write an HTML report."""
-    from .runner import run_scenario_file
+    from .run.scenario import run_scenario_file
 
     try:
         result = run_scenario_file(scenario, out)
     except TwbrError as err:
         raise _fail(err) from None
-    typer.echo(result.describe())
+    typer.echo(describe_scenario(result))
     if not result.passed:
         raise typer.Exit(1)
 
@@ -71,10 +71,10 @@ def reproduce_paper(
     ),
 ) -> None:
     """Run every scenarios/paper-*.yaml and write an index linking each report."""
-    from .runner import reproduce_paper as _reproduce
+    from .run.paper import reproduce_paper as _reproduce
 
     try:
-        ok = _reproduce(scenarios, out)
+        ok = _reproduce(scenarios, out, on_study=lambda r: typer.echo(describe_scenario(r)), say=typer.echo)
     except TwbrError as err:
         raise _fail(err) from None
     if not ok:
@@ -123,13 +123,77 @@ def sweep(
     workers: Annotated[int | None, typer.Option("--workers", help="Local worker processes.")] = None,
 ) -> None:
     """Run many cases of one scenario over a grid or random samples, and map the results."""
-    from .sweep import run_sweep_file
+    from .run.sweep import run_sweep_file
 
     try:
-        result = run_sweep_file(spec, out, scheduler=scheduler, workers=workers)
+        result = run_sweep_file(spec, out, scheduler=scheduler, workers=workers,
+                                progress=_SweepBar(spec.stem))
     except TwbrError as err:
         raise _fail(err) from None
-    typer.echo(result.describe())
+    typer.echo(describe_sweep(result))
+
+
+def describe_scenario(result) -> str:
+    """A few lines for the terminal: each case, its checks, and where the report is."""
+    from .kinds import kind_of
+
+    lines = []
+    for c in result.cases:
+        state = "PASS" if c.passed else "FAIL"
+        lines.append(f"{state}  {kind_of(c.case).describe(c)}")
+        lines.extend(f"      failed: {msg}" for ok, msg in c.checks if not ok)
+    where = result.out_dir / "index.html" if result.out_dir else "(not written)"
+    verdict = "passed" if result.passed else "FAILED"
+    lines.append(f"{result.scenario.name}: {verdict}; report: {where}")
+    return "\n".join(lines)
+
+
+def describe_sweep(result) -> str:
+    """One line for the terminal: samples, passes, failures, time and rate, where the report is."""
+    rate = ""
+    if result.rk4_steps and result.seconds:
+        rate = f", {result.rk4_steps / result.seconds / 1e6:.1f} M RK4 steps/s"
+    resumed = f" ({result.resumed_chunks} chunks resumed)" if result.resumed_chunks else ""
+    failed = f", {result.n_failed} failed to integrate" if result.n_failed else ""
+    return (f"{result.name}: {result.n_samples} samples, {result.n_passed} passed{failed}; "
+            f"{result.seconds:.1f} s{rate}{resumed} -> {result.folder / 'index.html'}")
+
+
+class _SweepBar:
+    """The sweep's progress bar (rich: cases done, rate, elapsed, ETA), fed by the runner."""
+
+    def __init__(self, description: str) -> None:
+        self.description = description
+        self.bar: Any = None
+
+    def start(self, total: int, completed: int) -> None:
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TaskProgressColumn,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
+
+        class _Rate(TextColumn):
+            def render(self, task):  # cases per second
+                speed = task.finished_speed or task.speed
+                return f"{speed:,.0f} cases/s" if speed else ""
+
+        self.bar = Progress(TextColumn(self.description), BarColumn(), MofNCompleteColumn(),
+                            TaskProgressColumn(), _Rate(""), TextColumn("elapsed"), TimeElapsedColumn(),
+                            TextColumn("eta"), TimeRemainingColumn(), transient=False)
+        self.bar.start()
+        self.task = self.bar.add_task(self.description, total=total, completed=completed)
+
+    def advance(self, n: int) -> None:
+        self.bar.advance(self.task, n)
+
+    def stop(self) -> None:
+        if self.bar is not None:
+            self.bar.stop()
 
 
 def main() -> None:

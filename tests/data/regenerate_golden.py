@@ -10,7 +10,7 @@ import json
 import tempfile
 from pathlib import Path
 
-from twbr_cli.runner import run_scenario_file
+from twbr_cli.run.scenario import run_scenario_file
 
 ROOT = Path(__file__).resolve().parents[2]
 TOLERANCES = {

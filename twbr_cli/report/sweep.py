@@ -9,21 +9,16 @@ from __future__ import annotations
 
 import html
 import math
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-import jinja2
 import numpy as np
 from matplotlib.figure import Figure
 
+from .. import __version__
+from ..records import SweepResult, SweepSpec
+from ..sim.metrics import GAMMA_TOL, OUTCOME_HELD, OUTCOME_WINDOW, OUTCOMES
+from .common import ENV
 from .figures import embed
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .sweep import SweepResult, SweepSpec
-
-_env = jinja2.Environment(
-    loader=jinja2.PackageLoader("twbr_cli", "templates"),
-    autoescape=jinja2.select_autoescape(["html", "xml"], default_for_string=True),
-)
 
 
 def _numeric(v: np.ndarray) -> bool:
@@ -69,8 +64,6 @@ def _cell_medians(z: np.ndarray, iy: np.ndarray, ix: np.ndarray, shape: tuple[in
 
 def scatter(table: dict[str, np.ndarray], x: str, y: str, logy: bool = False) -> Figure:
     """``y`` against ``x``, one point per sample, coloured by outcome when the table has one."""
-    from .control import OUTCOMES
-
     fig = Figure(figsize=(6.4, 4.4), layout="constrained")
     ax = fig.add_subplot()
     xv = np.asarray(table[x], float)
@@ -87,8 +80,6 @@ def scatter(table: dict[str, np.ndarray], x: str, y: str, logy: bool = False) ->
     else:
         ax.plot(xv, yv, "o", ms=3, alpha=0.7, color="#1b6ca8")
     if y == "final_abs_gamma":
-        from .control import GAMMA_TOL
-
         ax.axhline(GAMMA_TOL, color="black", ls="--", lw=1, label=f"{GAMMA_TOL:g} rad (balanced below)")
     if logy:
         ax.set_yscale("log")
@@ -130,8 +121,6 @@ def heatmap(table: dict[str, np.ndarray], x: str, y: str, value: str, bins: int 
     """
     from matplotlib.colors import BoundaryNorm, ListedColormap, LogNorm
     from matplotlib.patches import Patch
-
-    from .control import OUTCOMES
 
     labels: dict[str, list[str]] = {}
 
@@ -259,8 +248,6 @@ def success_curve(
         rows = [{"x": f"{edges[i]:.4g} .. {edges[i + 1]:.4g}", "n": int(n[i]),
                  "rate": float(rate[i]) if n[i] else math.nan} for i in range(centres.size)]
         if "outcome" in table:  # how the samples of each bin ended, not only whether they passed
-            from .control import OUTCOMES
-
             oc = np.asarray(table["outcome"], float)
             for i, r in enumerate(rows):
                 r["outcomes"] = [int(np.sum((idx == i) & (oc == c))) for c in range(len(OUTCOMES))]
@@ -294,36 +281,22 @@ def curve(table: dict[str, np.ndarray], x: str, y: str, group: str | None = None
     return fig
 
 
-def _base_point(spec: SweepSpec, x: str, y: str) -> tuple[float, float] | None:
-    """The base case's value of two varied keys (``rel.*`` and ``error_size``: 0), if numeric."""
-    from .sweep import base_value
-
-    def one(key: str) -> float | None:
-        if key.startswith("rel.") or key == "error_size":
-            return 0.0
-        try:
-            v = base_value(key, spec.base)
-        except (AttributeError, KeyError):
-            return None
-        return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else None
-
-    px, py = one(x), one(y)
+def _base_point(result: SweepResult, x: str, y: str) -> tuple[float, float] | None:
+    """The base case's value of two varied keys, if both are numeric."""
+    px, py = result.base_values.get(x), result.base_values.get(y)
     return None if px is None or py is None else (px, py)
 
 
 def render_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepResult) -> str:
     """The sweep's ``index.html``."""
-    from . import __version__
-    from .control import GAMMA_TOL, OUTCOME_HELD, OUTCOME_WINDOW, OUTCOMES
-
     t_end = spec.simulation.t_end or spec.base.settings.t_end
     figures: list[dict[str, Any]] = []
     for h in spec.report.get("heatmaps", []):
         # a grid sweep: one cell per grid point unless bins are given
         notes: list[str] = []
         fig = heatmap(table, h["x"], h["y"], h["value"], h.get("bins", 10_000 if spec.grid_shape else 25),
-                      mark=_base_point(spec, h["x"], h["y"]), notes=notes,
-                      t_end=t_end if spec.base.kind == "closed_loop" else None)
+                      mark=_base_point(result, h["x"], h["y"]), notes=notes,
+                      t_end=t_end if "outcome" in table else None)
         figures.append({"title": f"{h['value']} over {h['x']} and {h['y']}", "src": embed(fig), "rows": None,
                         "notes": " ".join(notes)})
     for s in spec.report.get("success", []):
@@ -373,7 +346,7 @@ def render_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepRe
                 outcomes["lost_split"] = {"nonfinite": int(np.sum((oc == 0) & ~np.isfinite(g1))),
                                           "came_back": int(np.sum(came_back)),
                                           "other": int(np.sum((oc == 0) & np.isfinite(g1) & ~came_back))}
-    template = _env.get_template("sweep.html")
+    template = ENV.get_template("sweep.html")
     return template.render(
         spec=spec, result=result, figures=figures, criterion=criterion, stats=stats, inputs=inputs,
         sweep_text=spec.text, version=__version__, outcomes=outcomes, outcome_names=OUTCOMES,

@@ -23,8 +23,8 @@ matplotlib.use("Agg")  # no display, whatever the environment says
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from .models import Model  # noqa: E402
-from .state import Idx  # noqa: E402
+from ..dynamics.models import Model
+from ..dynamics.state import Idx
 
 #: One colour per model, everywhere (colour-blind safe pair).
 MODEL_COLOURS: dict[Model, str] = {Model.MODIFIED: "#1b6ca8", Model.CONVENTIONAL: "#d95f02"}

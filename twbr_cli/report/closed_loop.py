@@ -14,7 +14,6 @@ What a case result must provide (duck-typed, as :class:`twbr_cli.runner.CaseResu
 
 from __future__ import annotations
 
-import datetime as _dt
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -22,11 +21,15 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from . import errata, figures, models
-from .control import GAIN_KEYS, GAMMA_TOL, TRACKING_FROM, ControllerConfig
-from .models import Model
-from .params import PARAM_DOC, PARAM_KEYS
-from .state import STATE_LABELS, STATE_UNITS, Idx
+from ..analysis import errata
+from ..control.sliding_mode import GAIN_KEYS, ControllerConfig
+from ..dynamics import models
+from ..dynamics.models import Model
+from ..dynamics.params import PARAM_DOC, PARAM_KEYS
+from ..dynamics.state import STATE_LABELS, STATE_UNITS, Idx
+from ..sim.metrics import GAMMA_TOL, TRACKING_FROM
+from . import figures
+from .common import ENV, contact_sentence, generated, stylesheet, versions
 
 _STYLES = ("-", "--", ":", "-.")
 
@@ -290,8 +293,6 @@ def render_closed_loop(
     ``paper_rows`` (the open-loop energy comparison) is accepted for the common renderer
     signature of :data:`twbr_cli.report.RENDERERS` and not used: Sect. 3.4 prints no numbers.
     """
-    from .report import _env, contact_sentence, versions
-
     start = time.perf_counter()
     cases = list(result.cases)
     drawn = {key: figures.embed(make(cases), fig_format) for key, make in FIGURES.items()}
@@ -311,7 +312,7 @@ def render_closed_loop(
                            "overrides": overrides})
     state_rows = [{"key": k, "value": float(s.x0[i]), "unit": STATE_UNITS[k]}
                   for i, k in enumerate(STATE_LABELS)]
-    return _env.get_template("closed_loop.html").render(
+    return ENV.get_template("closed_loop.html").render(
         s=s,
         result=result,
         cases=cases,
@@ -330,6 +331,6 @@ def render_closed_loop(
         residual_floor=RESIDUAL_FLOOR,
         contact_sentence=contact_sentence(result),
         versions=versions(),
-        generated=_dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-        css=_env.loader.get_source(_env, "style.css")[0],
+        generated=generated(),
+        css=stylesheet(),
     )

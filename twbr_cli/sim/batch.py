@@ -45,17 +45,18 @@ from typing import Any
 
 import numpy as np
 
-from . import models
-from .models import Model
-from .params import PARAM_KEYS, RobotParams
-from .state import N_STATE, Idx
+from ..control import sliding_mode as control
+from ..control.sliding_mode import GAIN_KEYS
+from ..dynamics import models
+from ..dynamics.models import Model
+from ..dynamics.params import PARAM_KEYS, RobotParams
+from ..dynamics.state import N_STATE, Idx
+from . import metrics
+from .closed_loop import plant_step
+from .metrics import GAMMA_TOL, OUTCOME_WINDOW, TRACKING_FROM, classify_outcome
 
 BACKENDS: tuple[str, ...] = ("auto", "numpy", "numba")
 
-#: Gamma threshold [rad] of the pass/fail "balanced" criterion (|gamma| < 0.01 at the end).
-BALANCE_TOL = 0.01
-#: Start [s] of the window over which the yaw-rate tracking error is measured.
-TRACK_FROM = 5.0
 
 #: Metrics of an open-loop batch run, one value per case.
 OPEN_LOOP_METRICS: tuple[str, ...] = ("energy_initial", "energy_max_abs_drift", "energy_max_rel_drift")
@@ -196,7 +197,7 @@ _KERNELS: dict[str, Any] = {}
 def _kernels() -> dict[str, Any]:
     """Compile (or load from numba's on-disk cache) the numba kernels, once per process."""
     if not _KERNELS:
-        from . import _batch_numba
+        from . import batch_kernels as _batch_numba  # numba compiles at import: only when chosen
 
         _KERNELS.update(
             deriv=_batch_numba.deriv_batch,
@@ -282,7 +283,6 @@ def _per_case(value: Any, n: int, none: float) -> np.ndarray:
 
 
 def _gains_array(gains: Any, n: int) -> np.ndarray:
-    from .control import GAIN_KEYS
 
     return np.array([np.broadcast_to(np.asarray(getattr(gains, k), float), (n,)) for k in GAIN_KEYS])
 
@@ -355,11 +355,10 @@ def simulate_closed_loop_batch(
             _per_case(config.theta_dot_d, N, 0.0), _per_case(config.gamma_d, N, 0.0),
             _per_case(config.boundary_layer, N, 0.0), _per_case(config.torque_limit, N, math.inf),
             np.full(N, dt), float(t_end), int(substeps),
-            BALANCE_TOL, TRACK_FROM, _outcome_window(),
+            GAMMA_TOL, TRACKING_FROM, float(OUTCOME_WINDOW),
         )
     metrics = {name: M[i] for i, name in enumerate(KERNEL_METRICS)}
     metrics.update(_final_state_metrics(x0, final, config, float(t_end), N))
-    from .control import classify_outcome
 
     metrics["outcome"] = classify_outcome(metrics["final_abs_gamma"], metrics["prior_abs_gamma"],
                                           metrics["max_abs_gamma"])
@@ -369,11 +368,10 @@ def simulate_closed_loop_batch(
 
 def _final_state_metrics(x0: np.ndarray, final: np.ndarray, config: Any, t_end: float, N: int) -> dict:
     """The path metrics of ``control.closed_loop_metrics`` that depend on the final state only."""
-    from . import control
 
     thd_ref = _per_case(config.theta_dot_d, N, 0.0)
     with np.errstate(invalid="ignore"):  # diverged cases have non-finite states: NaN, already counted
-        centre = control.turn_centre(final)
+        centre = metrics.turn_centre(final)
     return {
         "final_abs_heading_error": np.abs(final[Idx.theta] - (x0[Idx.theta] + thd_ref * t_end)),
         "final_abs_theta_dot_error": np.abs(final[Idx.theta_dot] - thd_ref),
@@ -383,15 +381,8 @@ def _final_state_metrics(x0: np.ndarray, final: np.ndarray, config: Any, t_end: 
     }
 
 
-def _outcome_window() -> float:
-    from .control import OUTCOME_WINDOW
-
-    return float(OUTCOME_WINDOW)
-
-
 def _closed_loop_numpy(c, plant_params, x0, config, dt, n, substeps):
     """The closed loop with control.py's own functions over the batch (the reference backend)."""
-    from . import control
 
     N = x0.shape[1]
     x = x0.copy()
@@ -411,7 +402,7 @@ def _closed_loop_numpy(c, plant_params, x0, config, dt, n, substeps):
     head = np.zeros(N)
     th0 = x[Idx.theta].copy()
     gmax = np.zeros(N)
-    j_prior = max(n - int(round(_outcome_window() / dt)), 0)
+    j_prior = max(n - int(round(OUTCOME_WINDOW / dt)), 0)
     g_prior = np.zeros(N)
     alive = np.ones(N, bool)
     with np.errstate(all="ignore"):
@@ -426,8 +417,8 @@ def _closed_loop_numpy(c, plant_params, x0, config, dt, n, substeps):
                 if prev is not None:
                     tv = tv + np.abs(tau1 - prev[0]) + np.abs(tau2 - prev[1])
                 prev = (tau1, tau2)
-            last_out = np.where(~(np.abs(x[Idx.gamma]) < BALANCE_TOL), j, last_out)
-            if t >= TRACK_FROM - 1e-12:
+            last_out = np.where(~(np.abs(x[Idx.gamma]) < GAMMA_TOL), j, last_out)
+            if t >= TRACKING_FROM - 1e-12:
                 e = x[Idx.theta_dot] - thd_ref
                 err_max = np.fmax(err_max, np.abs(e))
                 err_sq = err_sq + e * e
@@ -440,7 +431,7 @@ def _closed_loop_numpy(c, plant_params, x0, config, dt, n, substeps):
             if j == n:
                 break
             z = control.advance_controller_state(x, z, out.udot_d, config)
-            x, w = control.plant_step(x, tau1, tau2, dt, c, plant_params, substeps, w)
+            x, w = plant_step(x, tau1, tau2, dt, c, plant_params, substeps, w)
             alive &= np.all(np.isfinite(x), axis=0)
     g = x[Idx.gamma]
     M = np.array([
@@ -449,7 +440,7 @@ def _closed_loop_numpy(c, plant_params, x0, config, dt, n, substeps):
         err_max if n_err else np.full(N, np.nan),
         np.sqrt(err_sq / n_err) if n_err else np.full(N, np.nan),
         peak1, peak2, tv / (n * dt), resid,
-        (np.abs(g) < BALANCE_TOL).astype(float),
+        (np.abs(g) < GAMMA_TOL).astype(float),
         head, gmax, g_prior,
     ])
     M[:, ~alive] = np.nan

@@ -56,8 +56,11 @@ from typing import Any
 
 import numpy as np
 
-from .errors import TwbrError
-from .params import PARAM_KEYS, RobotParams
+from ..dynamics import models
+from ..dynamics.models import as_model
+from ..dynamics.params import PARAM_KEYS, RobotParams
+from ..dynamics.state import Idx
+from ..errors import InputError, TwbrError
 
 try:  # sympy is the optional extra ``derive``
     import sympy as sm
@@ -446,8 +449,6 @@ def modified_term_of(f: Any) -> Any:
 
 
 def _model_key(model: Any) -> str:
-    from .models import as_model
-
     return as_model(model).value
 
 
@@ -956,8 +957,6 @@ def check_residuals(samples: int = 2000, seed: int = 0) -> dict[str, float]:
         ``{comparison: largest residual}`` for the five comparisons above.
     """
     _require_sympy()
-    from . import models
-    from .state import Idx
 
     rng = np.random.default_rng(seed)
     state, p, tau1, tau2 = _random_cases(samples, rng)
@@ -1076,8 +1075,6 @@ def render_equations(fmt: str = "text", model: str = "modified") -> str:
     fmt : "text", "markdown" or "latex"
     model : "modified" or "conventional"
     """
-    from .errors import InputError
-
     fmt = fmt.strip().lower()
     if fmt not in ("text", "markdown", "latex"):
         raise InputError(f"--format: expected text, markdown or latex, got {fmt!r}")

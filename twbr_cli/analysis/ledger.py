@@ -17,17 +17,17 @@ for open-loop cases, the corner count of the drawn path under ``"path_shape"``
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-from . import errata
-from .pathshape import path_shape
-from .report import PRINT_ROUNDING_J
-from .state import Idx
-
-if TYPE_CHECKING:
-    from .runner import ScenarioResult
+from .. import derive
+from ..analysis import errata
+from ..analysis.paper import PRINT_ROUNDING_J
+from ..analysis.pathshape import path_shape
+from ..dynamics.state import Idx
+from ..records import ScenarioResult
 
 REPRODUCES = "reproduces"
 DIFFERS = "reproduces with a difference"
@@ -354,13 +354,9 @@ def study_record(summary: Mapping[str, Any], result: ScenarioResult | None = Non
 def derive_record(samples: int = 200) -> dict[str, Any] | None:
     """``twbr derive --check``'s residuals when cheap (sympy importable, derivation cached), else None."""
     try:
-        import sympy  # noqa: F401
-
-        from . import derive
+        import sympy  # noqa: F401  (the optional extra: without it, the claim is not checked)
     except ImportError:
         return None
-    import os
-
     if os.environ.get("TWBR_NO_CACHE") or not derive._cache_path().is_file():
         return None
     try:

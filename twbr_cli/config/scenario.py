@@ -1,0 +1,193 @@
+"""Scenario files: one YAML file is one study (parameters, initial state, integration, cases).
+
+Format (every key is checked; unknown keys, wrong types and missing fields are errors)::
+
+    name: paper-open-loop            # [A-Za-z0-9_.-]+, names the report folder
+    title: ...                       # optional, one line
+    description: ...                 # optional
+    params:                          # the paper's symbols (Table 5), SI units
+      base: table5                   # optional: table5 (default) or eq14 (I_1w = m_w r_w^2/2)
+      m_ch: 3.99                     # any of PARAM_KEYS, overriding the base
+    initial_state:                   # every state component, SI units, radians
+      {x: 0, y: 0, theta: 0, gamma: pi/2, u: 4, theta_dot: pi/5, gamma_dot: pi/10}
+    integration:                     # all optional; defaults of IntegrationSettings
+      {t_end: 100, sample_dt: 0.01, method: DOP853, rtol: 1.0e-10, atol: 1.0e-10, max_step: .inf}
+    paper:                           # optional: numbers the paper prints, compared in the report
+      {initial_kinetic: 57.57, initial_potential: 9.78, initial_total: 67.35}
+    cases:
+      - id: MM                       # [A-Za-z0-9_.-]+, unique; names trajectory-<id>.csv
+        kind: open_loop              # optional: open_loop (default) | closed_loop (below)
+        model: modified              # modified | conventional (MM | CM)
+        params: {h: 0.25}            # optional per-case overrides
+        initial_state: {u: 2}        # optional per-case overrides
+        integration: {rtol: 1.0e-8}  # optional per-case overrides
+        tau: [0, 0]                  # optional constant torques (tau1, tau2) [N m]
+        expect: conserved            # optional: conserved | not-conserved
+        tolerance: 1.0e-8            # with expect: bound on max |E - E0| / |E0| (relative)
+
+A closed-loop case (the sliding-mode controller of :mod:`twbr_cli.control` on the plant
+``model``) takes ``controller`` and ``checks`` instead of ``tau`` / ``expect``; an optional
+top-level ``controller:`` section holds defaults that each case's ``controller:`` overrides
+key by key (``gains`` merge gain by gain)::
+
+    controller:                      # optional defaults (Sect. 3.4 values shown)
+      model: modified                # the controller's own model: modified | conventional
+      params: {h: 0.22}              # the controller's parameters: overrides of the plant's
+      gains: {k1: 2, k2: 4, k3: 0.4, k4: 0.2, k5: 0.4, k6: 0.2, c1: 0.4, c2: 0.4, c3: 0.4}
+      rate_hz: 1000                  # control rate, zero-order hold
+      boundary_layer: null           # null: sgn as printed; phi > 0: sat(s/phi)
+      torque_limit: null             # per-wheel |tau_i| bound [N m]; null: none
+      theta_dot_d: 1                 # reference yaw rate [rad/s]
+      gamma_d: 0                     # reference tilt [rad]
+      plant_integrator: rk4          # plant between samples: rk4 | solve_ivp (integration.*)
+      substeps: 1                    # RK4 steps per control period
+    cases:
+      - id: MM-controller
+        kind: closed_loop
+        model: modified              # the plant
+        controller: {model: modified}
+        checks:                      # optional; each one declared is checked (exit 1 if not)
+          balanced: true             # |gamma(t_end)| < 0.01 rad expected (or false)
+          tracks: true               # max |thetadot - thetadot_d| after 5 s < tracking_tolerance
+          tracking_tolerance: 0.1    # [rad/s]
+          work_energy_tolerance: 1.0e-6   # bound on max |E - E0 - W| [J]
+
+``integration.t_end`` and ``sample_dt`` must be whole numbers of control periods.
+
+Numbers may be written as YAML numbers or as short arithmetic strings over ``pi``
+(``"pi/2"``, ``"-pi/10"``, ``"3*pi/4"``, ``"1e-8"``), evaluated by a tiny AST walker
+(numbers, ``pi``, ``+ - * /``, unary minus, parentheses; never ``eval``).
+
+Loading composes the YAML with ``yaml.SafeLoader`` (no arbitrary tags) and keeps every
+node's line, so each problem is reported as ``FILE:LINE: key.path: what is wrong``;
+all problems are collected and raised together as one :class:`InputError`.
+
+Extending: a case kind is one entry of :data:`CASE_KINDS` (its extra keys and a parser);
+a top-level section is one entry of :data:`SECTIONS`. :class:`Case` carries a free
+``controller`` slot for kinds that need one.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from ..kinds import DEFAULT_KIND, KINDS
+from ..kinds.base import (
+    COMMON_CASE_KEYS,
+    NAME_RE,
+    CaseContext,
+    parse_common,
+    parse_params,
+    parse_settings,
+    parse_state,
+)
+from ..records import Case, Scenario
+from ..schema.located import (
+    Node,
+    Problems,
+    compose,
+    describe,
+    join,
+    read_file,
+    read_mapping,
+    read_number,
+    read_string,
+)
+
+PAPER_KEYS: tuple[str, ...] = ("initial_kinetic", "initial_potential", "initial_total")
+
+
+def _parse_paper(node: Node, problems: Problems) -> dict[str, float]:
+    mapping = read_mapping(node, problems, PAPER_KEYS)
+    out: dict[str, float] = {}
+    for key, child in (mapping or {}).items():
+        if key in PAPER_KEYS:
+            value = read_number(child, problems)
+            if value is not None:
+                out[key] = value
+    return out
+
+
+_TOP_KEYS = ("name", "title", "description", "params", "initial_state", "integration", "paper", "cases")
+_TOP_REQUIRED = ("name", "params", "initial_state", "cases")
+#: Top-level sections the kinds read (e.g. ``controller:``), with their parsers.
+_SECTIONS: dict[str, Any] = {key: parse for kind in KINDS.values() for key, parse in kind.sections.items()}
+
+
+def _parse_case(node: Node, problems: Problems, ctx: CaseContext) -> Case | None:
+    """One case: the keys every kind shares here, the rest by its kind (:data:`KINDS`)."""
+    if not isinstance(node.value, dict):
+        problems.add(node, node.path, f"must be a mapping, got {describe(node.value)}")
+        return None
+    kind_name = DEFAULT_KIND
+    if "kind" in node.value:
+        kind_name = read_string(node.value["kind"], problems, choices=tuple(KINDS))
+        if kind_name is None:
+            return None
+    kind = KINDS[kind_name]
+    mapping = read_mapping(node, problems, COMMON_CASE_KEYS + kind.keys, required=("id", "model"))
+    if mapping is None:
+        return None
+    common = parse_common({k: v for k, v in mapping.items() if k in COMMON_CASE_KEYS}, node, problems, ctx)
+    return kind.parse(mapping, node, problems, common, ctx)
+
+
+def parse_scenario(text: str, source: str = "<scenario>") -> Scenario:
+    """Validate scenario text; raise :class:`InputError` listing every problem.
+
+    Parameters
+    ----------
+    text : str
+        The YAML text.
+    source : str
+        Name used in the messages (usually the file path).
+    """
+    root = compose(text, source)
+    problems = Problems(source)
+    top = read_mapping(root, problems, _TOP_KEYS + tuple(_SECTIONS), _TOP_REQUIRED)
+    if top is None:
+        problems.raise_if_any()
+    assert top is not None
+    name = read_string(top["name"], problems, pattern=NAME_RE) if "name" in top else None
+    title = read_string(top["title"], problems) if "title" in top else None
+    description = read_string(top["description"], problems) if "description" in top else None
+    params, base = (None, "")
+    if "params" in top:
+        params, base = parse_params(top["params"], problems, None, allow_base=True)
+    x0 = parse_state(top["initial_state"], problems, None) if "initial_state" in top else None
+    settings = parse_settings(top.get("integration"), problems)
+    paper = _parse_paper(top["paper"], problems) if "paper" in top else {}
+    sections = {key: parse(top[key], problems) for key, parse in _SECTIONS.items() if key in top}
+    ctx = CaseContext(params=params, x0=x0, settings=settings, sections=sections)
+
+    cases: list[Case] = []
+    if "cases" in top:
+        c_node = top["cases"]
+        if not isinstance(c_node.value, list) or not c_node.value:
+            problems.add(c_node, c_node.path,
+                         f"must be a non-empty list of cases, got {describe(c_node.value)}")
+        else:
+            seen: dict[str, int] = {}
+            for item in c_node.value:
+                case = _parse_case(item, problems, ctx)
+                if case is None:
+                    continue
+                if case.id in seen:
+                    problems.add(item, join(item.path, "id"),
+                                 f"duplicate case id {case.id!r} (first on line {seen[case.id]})")
+                    continue
+                seen[case.id] = item.line
+                cases.append(case)
+    problems.raise_if_any()
+    assert name is not None and params is not None and x0 is not None and settings is not None
+    return Scenario(
+        name=name, title=title or name, description=description or "", params=params, param_base=base,
+        x0=x0, settings=settings, cases=tuple(cases), paper=paper, sections=sections,
+        source=source, text=text,
+    )
+
+
+def load_scenario(path: Path | str) -> Scenario:
+    """Read and validate a scenario file (see the module docstring for the format)."""
+    return parse_scenario(read_file(path), str(path))

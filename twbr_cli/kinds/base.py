@@ -1,0 +1,280 @@
+"""What every kind of case shares: the case kind interface, and the readers of the sections
+all kinds use (parameters, initial state, integration settings, the model name).
+
+A kind of case (:class:`CaseKind`) owns, in its one module, its schema (the keys it adds to
+:data:`COMMON_CASE_KEYS` and its parser), its runner, its trajectory CSV columns, its
+summary entries, its terminal line, its report page and its sweep hooks. The registry is
+:data:`twbr_cli.kinds.KINDS`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ..dynamics.contact import wheel_contact_forces
+from ..dynamics.models import Model, as_model
+from ..dynamics.params import PARAM_KEYS, RobotParams
+from ..dynamics.state import STATE_LABELS
+from ..records import Case, CaseResult, ScenarioResult
+from ..schema.located import Node, Problems, read_mapping, read_number, read_string
+from ..sim.metrics import contact_summary, energy_summary
+from ..sim.settings import SOLVER_METHODS, IntegrationSettings, Trajectory
+
+NAME_RE = re.compile(r"^[A-Za-z0-9_.-]+$")
+
+#: Columns every trajectory CSV starts with: time, the state, then energies (SI units).
+CSV_COLUMNS: tuple[str, ...] = ("t", *STATE_LABELS, "kinetic", "potential", "energy")
+
+#: Paper parameter sets a scenario may start from (``params.base``).
+PARAM_BASES: dict[str, Callable[[], RobotParams]] = {
+    "table5": RobotParams.table5,
+    "eq14": RobotParams.eq14,
+}
+
+#: Strictly positive physical parameters: every key in Table 5 (masses, inertias, lengths, g).
+POSITIVE_PARAMS: frozenset[str] = frozenset(PARAM_KEYS)
+
+
+
+def parse_params(node: Node, problems: Problems, base: RobotParams | None,
+                  allow_base: bool) -> tuple[RobotParams | None, str]:
+    allowed = set(PARAM_KEYS) | ({"base"} if allow_base else set())
+    mapping = read_mapping(node, problems, allowed)
+    if mapping is None:
+        return None, ""
+    base_name = "table5"
+    if "base" in mapping and allow_base:
+        base_name = read_string(mapping["base"], problems, choices=tuple(PARAM_BASES)) or "table5"
+    start = base if base is not None else PARAM_BASES[base_name]()
+    changes: dict[str, float] = {}
+    for key in PARAM_KEYS:
+        if key in mapping:
+            value = read_number(mapping[key], problems, positive=key in POSITIVE_PARAMS)
+            if value is not None:
+                changes[key] = value
+    try:
+        params = start.replace(**changes)
+        if allow_base and base_name == "eq14" and "I_1w" not in changes:
+            params = params.with_disc_wheels()  # eq. (14)'s I_1w = m_w r_w^2/2 of *these* m_w, r_w
+        return params, base_name
+    except ValueError as err:  # pragma: no cover - every check above is stricter
+        problems.add(node, node.path, str(err))
+        return None, base_name
+
+
+def parse_state(node: Node, problems: Problems, base: np.ndarray | None) -> np.ndarray | None:
+    required = () if base is not None else STATE_LABELS
+    mapping = read_mapping(node, problems, STATE_LABELS, required)
+    if mapping is None:
+        return None
+    x0 = np.array(base, dtype=float) if base is not None else np.full(len(STATE_LABELS), np.nan)
+    ok = True
+    for i, key in enumerate(STATE_LABELS):
+        if key in mapping:
+            value = read_number(mapping[key], problems)
+            if value is None:
+                ok = False
+            else:
+                x0[i] = value
+        elif base is None:
+            ok = False
+    return x0 if ok else None
+
+
+SETTING_KEYS = ("t_end", "sample_dt", "method", "rtol", "atol", "max_step")
+
+
+def parse_settings(node: Node | None, problems: Problems,
+                    base: IntegrationSettings | None = None) -> IntegrationSettings | None:
+    """Integration settings; keys not given keep ``base``'s values (the defaults if None)."""
+    base = base if base is not None else IntegrationSettings()
+    if node is None:
+        return base
+    mapping = read_mapping(node, problems, SETTING_KEYS)
+    if mapping is None:
+        return None
+    kwargs: dict[str, Any] = {}
+    ok = True
+    for key in SETTING_KEYS:
+        if key not in mapping:
+            continue
+        if key == "method":
+            value = read_string(mapping[key], problems, choices=SOLVER_METHODS)
+        else:
+            value = read_number(mapping[key], problems, positive=True, allow_inf=key == "max_step")
+        ok &= value is not None
+        kwargs[key] = value
+    if not ok:
+        return None
+    try:
+        return dataclasses.replace(base, **kwargs)
+    except ValueError as err:
+        problems.add(node, node.path, str(err))
+        return None
+
+
+@dataclass(frozen=True)
+class CaseContext:
+    """What a case parser gets: the scenario-level values it may override."""
+
+    params: RobotParams | None
+    x0: np.ndarray | None
+    settings: IntegrationSettings | None
+    sections: dict[str, Any]
+
+
+#: Keys every case kind accepts.
+COMMON_CASE_KEYS: tuple[str, ...] = ("id", "kind", "model", "params", "initial_state", "integration")
+
+
+def parse_common(mapping: dict[str, Node], node: Node, problems: Problems,
+                  ctx: CaseContext) -> dict[str, Any] | None:
+    """The keys shared by all kinds; None when something is wrong (already reported)."""
+    ok = True
+    case_id = read_string(mapping["id"], problems, pattern=NAME_RE) if "id" in mapping else None
+    ok &= case_id is not None
+    model = read_model(mapping["model"], problems) if "model" in mapping else None
+    ok &= model is not None
+    params = ctx.params
+    if "params" in mapping and ctx.params is not None:
+        params, _ = parse_params(mapping["params"], problems, ctx.params, allow_base=False)
+    ok &= params is not None
+    x0 = ctx.x0
+    if "initial_state" in mapping and ctx.x0 is not None:
+        x0 = parse_state(mapping["initial_state"], problems, ctx.x0)
+    ok &= x0 is not None
+    settings = ctx.settings
+    if "integration" in mapping and ctx.settings is not None:
+        settings = parse_settings(mapping["integration"], problems, ctx.settings)
+    ok &= settings is not None
+    if not ok or ctx.settings is None:
+        return None
+    return {"id": case_id, "model": model, "params": params, "x0": x0, "settings": settings}
+
+
+def read_model(node: Node, problems: Problems) -> Model | None:
+    """A model name: ``modified`` or ``conventional`` (or the paper's MM, CM; any case)."""
+    name = read_string(node, problems)
+    if name is None:
+        return None
+    try:
+        return as_model(name)
+    except ValueError:
+        problems.add(node, node.path, f"must be modified or conventional (MM, CM), got {name!r}")
+        return None
+
+
+class CaseKind:
+    """A kind of case. Subclasses set the class attributes and override the methods.
+
+    Schema: :attr:`name` (the ``kind:`` value), :attr:`keys` (what a case adds to
+    :data:`COMMON_CASE_KEYS`), :attr:`sections` (top-level sections it reads, with their
+    parsers: their values reach :meth:`parse` in ``ctx.sections``), :meth:`parse`.
+    Running: :meth:`run` (computes the whole :class:`CaseResult`). Output:
+    :attr:`csv_columns` (after :data:`CSV_COLUMNS`) and :meth:`csv_values`, :meth:`summary`
+    (extra ``summary.json`` entries), :meth:`describe` (one terminal line), :meth:`render`
+    (the study page of a scenario whose cases are of this kind). Sweeps: the ``sweep_*``
+    methods.
+    """
+
+    name: ClassVar[str]
+    keys: ClassVar[tuple[str, ...]] = ()
+    sections: ClassVar[dict[str, Callable[[Node, Problems], Any]]] = {}
+    csv_columns: ClassVar[tuple[str, ...]] = ()
+
+    # ---- schema and running
+
+    def parse(self, mapping: dict[str, Node], node: Node, problems: Problems, common: dict[str, Any],
+              ctx: CaseContext) -> Case | None:
+        raise NotImplementedError
+
+    def run(self, case: Case) -> CaseResult:
+        raise NotImplementedError
+
+    # ---- output
+
+    def csv_values(self, result: CaseResult) -> list[np.ndarray]:
+        """The columns :attr:`csv_columns` of ``result``, one array per column."""
+        return [result.trajectory.extra[k] for k in self.csv_columns]
+
+    def summary(self, result: CaseResult) -> dict[str, Any]:
+        """Entries this kind adds to the case's entry in ``summary.json``."""
+        return {}
+
+    def describe(self, result: CaseResult) -> str:
+        raise NotImplementedError
+
+    def render(self, result: ScenarioResult, paper_rows: list[dict[str, Any]]) -> str:
+        raise NotImplementedError
+
+    # ---- sweeps (the case is a sweep's base case, with the varied keys applied)
+
+    def sweep_key_problem(self, key: str) -> str | None:
+        """``None`` if this kind has the kind-specific sweep key ``key`` (e.g. ``controller.*``)."""
+        return f"the base case is {self.name.replace('_', ' ')}: it has no {key.partition('.')[0]}"
+
+    def sweep_base_value(self, key: str, case: Case) -> Any:
+        raise KeyError(key)
+
+    def sweep_apply(self, case: Case, values: dict[str, Any]) -> Case:
+        """``case`` with this kind's own varied keys set (values: scalars or ``(n,)`` arrays)."""
+        return case
+
+    def sweep_metric_names(self, path: str) -> tuple[str, ...]:
+        raise NotImplementedError
+
+    def sweep_period_problems(self, case: Case, path: str, t_end: float, dt: float,
+                              samples: dict[str, np.ndarray]) -> list[tuple[str | None, str]]:
+        """Why ``t_end`` does not suit this case's fixed steps, as ``(key path, message)``;
+        a path of None is the key that set ``t_end``, named in the message as ``{what}``."""
+        return []
+
+    def sweep_single(self, case: Case, t_end: float, label: str) -> dict[str, float]:
+        raise NotImplementedError
+
+    def sweep_failed_row(self) -> dict[str, float]:
+        """Metrics a failed single-path sample gets besides NaN (e.g. ``balanced = 0``)."""
+        return {}
+
+    def sweep_batch(self, case: Case, x0: np.ndarray, t_end: float, dt: float, substeps: int,
+                    backend: str) -> Any:
+        raise NotImplementedError
+
+    def sweep_warm_up(self, case: Case, dt: float, backend: str) -> None:
+        """Compile the batch kernels once, in this process, before workers fork."""
+
+    def sweep_rk4_steps(self, case: Case, t_end: float, dt: float, substeps: int) -> int:
+        """RK4 steps of one batch case (for the rate the terminal shows)."""
+        return int(round(t_end / dt))
+
+    def sweep_summary(self, table: dict[str, np.ndarray]) -> dict[str, Any]:
+        """Entries this kind adds to a sweep's ``summary.json``."""
+        return {}
+
+
+def case_result(case: Case, traj: Trajectory, seconds: float, tau1: Any, tau2: Any) -> CaseResult:
+    """The record every kind starts from: energies, drift and the ground's contact forces.
+
+    ``tau1, tau2`` [N m] are the torques at the output samples (constants in open loop, the
+    held torques in closed loop); the contact forces use the case model's own accelerations
+    (:func:`twbr_cli.dynamics.contact.wheel_contact_forces`).
+    """
+    kinetic, potential = traj.kinetic, traj.potential
+    forces = wheel_contact_forces(traj.states, traj.params, tau1, tau2, traj.model)
+    return CaseResult(
+        case=case, trajectory=traj, kinetic=kinetic, potential=potential, energy_series=kinetic + potential,
+        energy=energy_summary(kinetic, potential), contact_forces=forces,
+        contact=contact_summary(traj.t, forces), seconds=seconds,
+    )
+
+
+def whole_multiple(a: float, b: float) -> bool:
+    """Whether ``a`` is a whole, positive number of ``b`` (to a relative 1e-6)."""
+    n = a / b
+    return round(n) >= 1 and abs(n - round(n)) <= 1e-6 * max(1.0, n)

@@ -1,0 +1,79 @@
+"""What every report page shares: the one jinja environment (templates are package data in
+``twbr_cli/report/templates``, autoescape on, undefined names are errors), its number filters,
+the stylesheet, the versions and time stamp of a run, and the sentences shared by study pages.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import math
+import platform
+from typing import Any
+
+import jinja2
+import matplotlib
+import numpy as np
+import scipy
+
+from .. import __version__
+from ..records import ScenarioResult
+
+ENV = jinja2.Environment(
+    loader=jinja2.PackageLoader("twbr_cli.report", "templates"),
+    autoescape=jinja2.select_autoescape(["html", "xml"], default_for_string=True),
+    undefined=jinja2.StrictUndefined,
+    trim_blocks=True,
+    lstrip_blocks=True,
+)
+
+
+def fmt(value: Any, digits: int = 6) -> str:
+    """A number as the reports print it (``digits`` significant digits; ``0``, ``inf``)."""
+    if isinstance(value, (float, np.floating)):
+        if value == 0:
+            return "0"
+        if math.isinf(value):
+            return "inf"
+        return f"{value:.{digits}g}"
+    return str(value)
+
+
+ENV.filters["g"] = fmt
+ENV.filters["e"] = lambda v, d=3: f"{v:.{d}e}"
+ENV.filters["f"] = lambda v, d=3: f"{v:.{d}f}"
+
+
+def versions() -> dict[str, str]:
+    """Versions of twbr and the numerical stack this run used."""
+    return {"twbr": __version__, "numpy": np.__version__, "scipy": scipy.__version__,
+            "matplotlib": matplotlib.__version__, "python": platform.python_version()}
+
+
+def generated() -> str:
+    """The time stamp a page carries (UTC, to the minute)."""
+    return _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+
+
+def stylesheet() -> str:
+    """The stylesheet every page inlines (pages open from disk, no network)."""
+    return ENV.loader.get_source(ENV, "style.css")[0]
+
+
+def contact_sentence(result: ScenarioResult) -> str:
+    """One plain sentence per case: does the model's no-lift assumption hold along it?"""
+    parts = []
+    for c in result.cases:
+        k = c.contact
+        if k["first_lift_time"] is None:
+            parts.append(f"{c.case_id} ({c.model.short}): both wheels stay loaded for the whole run "
+                         f"(min N1 = {k['min_N1']:.2f} N, min N2 = {k['min_N2']:.2f} N), so the model's "
+                         "no-lift assumption holds along it.")
+        else:
+            parts.append(f"{c.case_id} ({c.model.short}): the normal force on wheel {k['first_lift_wheel']} "
+                         f"falls below zero at t = {k['first_lift_time']:.3f} s "
+                         f"(min N1 = {k['min_N1']:.2f} N, "
+                         f"min N2 = {k['min_N2']:.2f} N): there the ground would have to pull the wheel "
+                         "down, so a real robot would lift that wheel and the model's no-lift assumption "
+                         "fails; the rest of this trajectory is what the equations give, not what a real "
+                         "robot would do.")
+    return " ".join(parts)

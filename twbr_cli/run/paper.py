@@ -1,0 +1,76 @@
+"""``twbr reproduce-paper``: every ``paper-*.yaml`` study, then the paper ledger
+(``ledger.json``) and the index page that opens with it (``index.html``)."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from ..analysis import ledger
+from ..config.scenario import load_scenario
+from ..errors import InputError, TwbrError
+from ..records import IndexEntry, ScenarioResult
+from ..report.index import render_index
+from .files import json_safe, write_text
+from .scenario import run_scenario_file
+
+
+def reproduce_paper(scenarios_dir: Path | str, out: Path | str = "reports",
+                    on_study: Callable[[ScenarioResult], None] | None = None,
+                    say: Callable[[str], None] | None = None) -> bool:
+    """Run every ``scenarios_dir/paper-*.yaml`` and write ``out/index.html``; True if all passed.
+
+    Every file is validated before anything runs (a bad file: :class:`InputError`, nothing
+    written). A scenario whose simulation fails is listed as failed with its error, and the
+    others still run. The index reads each report's ``summary.json``, whatever kind of study
+    it is. ``on_study`` receives each study's result as it is written and ``say`` each
+    other line of progress (the CLI prints them).
+    """
+    scenarios_dir, out = Path(scenarios_dir), Path(out)
+    files = sorted(scenarios_dir.glob("paper-*.yaml"), key=lambda f: f.stem)
+    if not files:
+        raise InputError(f"{scenarios_dir}: no paper-*.yaml scenario files")
+    problems: list[str] = []
+    for f in files:
+        try:
+            load_scenario(f)
+        except InputError as err:
+            problems.extend(err.problems)
+    if problems:
+        raise InputError(problems)
+    say = say if say is not None else (lambda line: None)
+    entries: list[IndexEntry] = []
+    records: dict[str, dict[str, Any]] = {}
+    for f in files:
+        try:
+            res = run_scenario_file(f, out)
+            if on_study is not None:
+                on_study(res)
+        except TwbrError as err:
+            say(f"error: {err}")
+            name = load_scenario(f).name
+            entries.append(IndexEntry(name=name, title=name, href="", passed=False, error=str(err)))
+            continue
+        name = res.scenario.name
+        entries.append(_entry_from_summary(out, name))
+        summary = json.loads((out / name / "summary.json").read_text(encoding="utf-8"))
+        records[name] = ledger.study_record(summary, res)
+    derived = ledger.derive_record()
+    if derived is not None:
+        records[ledger.DERIVE] = derived
+    book = ledger.ledger(records, hrefs={e.name: e.href for e in entries if e.href})
+    out.mkdir(parents=True, exist_ok=True)
+    write_text(out / "ledger.json", json.dumps(json_safe(book), indent=2) + "\n")
+    write_text(out / "index.html", render_index(entries, book))
+    say(f"ledger: {out / 'ledger.json'} ({', '.join(f'{n} {s}' for s, n in book['counts'].items() if n)})")
+    say(f"index: {out / 'index.html'}")
+    return all(e.passed for e in entries)
+
+
+def _entry_from_summary(out: Path, name: str) -> IndexEntry:
+    summary = json.loads((out / name / "summary.json").read_text(encoding="utf-8"))
+    cases = {cid: bool(c.get("passed", False)) for cid, c in summary.get("cases", {}).items()}
+    return IndexEntry(name=summary.get("scenario", name), title=summary.get("title", name),
+                      href=f"{name}/index.html", passed=bool(summary.get("passed", False)), cases=cases)

@@ -1,0 +1,149 @@
+"""``twbr run``: integrate every case of a scenario and write its report folder atomically.
+
+:func:`run_scenario` computes (no I/O; each case by its kind, :data:`twbr_cli.kinds.KINDS`);
+:func:`write_outputs` writes ``DIR/<name>/`` (``index.html``, ``summary.json``,
+``trajectory-<case id>.csv``) through :func:`twbr_cli.run.files.atomic_folder`, so a failed
+or interrupted run keeps the previous report; :func:`run_scenario_file` does both.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..analysis.paper import paper_comparison
+from ..config.scenario import load_scenario
+from ..dynamics.state import STATE_LABELS
+from ..errors import TwbrError
+from ..kinds import DEFAULT_KIND, KINDS, kind_of
+from ..kinds.base import CSV_COLUMNS
+from ..records import CaseResult, Scenario, ScenarioResult
+from ..report.common import versions
+from ..sim.settings import IntegrationSettings, SimulationError
+from .files import atomic_folder, json_safe
+
+SUMMARY_SCHEMA_VERSION = 1
+
+
+def settings_dict(settings: IntegrationSettings) -> dict[str, Any]:
+    """Integration settings as JSON (``max_step`` infinite written as ``"inf"``)."""
+    return {
+        "method": settings.method, "rtol": settings.rtol, "atol": settings.atol,
+        "max_step": settings.max_step if np.isfinite(settings.max_step) else "inf",
+        "t_end": settings.t_end, "sample_dt": settings.sample_dt,
+    }
+
+
+def run_scenario(scenario: Scenario, on_case: Callable[[CaseResult], None] | None = None) -> ScenarioResult:
+    """Run every case (no files written). A solver failure raises :class:`TwbrError` (exit 1).
+
+    ``on_case`` is called with each case's result as it finishes (the CLI prints a line).
+    """
+    results = []
+    for case in scenario.cases:
+        try:
+            result = kind_of(case).run(case)
+        except SimulationError as err:
+            raise TwbrError(f"{scenario.source}: {err}") from None
+        results.append(result)
+        if on_case is not None:
+            on_case(result)
+    return ScenarioResult(scenario=scenario, cases=results)
+
+
+def csv_header(result: CaseResult) -> tuple[str, ...]:
+    """Columns of ``trajectory-<id>.csv``: :data:`CSV_COLUMNS`, then the kind's own."""
+    return CSV_COLUMNS + kind_of(result.case).csv_columns
+
+
+def write_csv(path: Path, result: CaseResult) -> None:
+    """``trajectory-<id>.csv``: one row per output sample, header :func:`csv_header`."""
+    columns = [result.t, result.states.T, result.kinetic, result.potential, result.energy_series]
+    columns += kind_of(result.case).csv_values(result)
+    table = np.column_stack(columns)
+    np.savetxt(path, table, delimiter=",", header=",".join(csv_header(result)), comments="", fmt="%.17g")
+
+
+def case_summary(result: CaseResult) -> dict[str, Any]:
+    """The case's entry in ``summary.json``."""
+    case = result.case
+    return {
+        "kind": case.kind,
+        "model": result.model.value,
+        "passed": result.passed,
+        "checks": [{"passed": ok, "message": msg} for ok, msg in result.checks],
+        "energy": result.energy,
+        "contact": json_safe(result.contact),
+        "final_state": {k: float(v) for k, v in zip(STATE_LABELS, result.trajectory.final_state)},
+        "initial_state": {k: float(v) for k, v in zip(STATE_LABELS, case.x0)},
+        "params": case.params.as_dict(),
+        "tau": list(case.tau),
+        "integration": settings_dict(case.settings),
+        "samples": int(result.t.size),
+        "nfev": result.trajectory.nfev,
+        "seconds": round(result.seconds, 3),
+        **({"metrics": json_safe(result.metrics)} if result.metrics else {}),
+        **kind_of(case).summary(result),
+    }
+
+
+def summary_dict(result: ScenarioResult, paper_rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Everything ``summary.json`` holds (see the README for the schema)."""
+    s = result.scenario
+    return {
+        "schema": SUMMARY_SCHEMA_VERSION,
+        "scenario": s.name,
+        "title": s.title,
+        "source": s.source,
+        "passed": result.passed,
+        "integration": settings_dict(s.settings),
+        "cases": {c.case_id: case_summary(c) for c in result.cases},
+        "paper_comparison": paper_rows,
+        "versions": versions(),
+        "seconds": {k: round(v, 3) for k, v in result.seconds.items()},
+    }
+
+
+def render_scenario(result: ScenarioResult, paper_rows: list[dict[str, Any]]) -> str:
+    """The study page, by the kind of its cases (a scenario of mixed kinds gets the default's)."""
+    kinds = {c.case.kind for c in result.cases}
+    kind = kinds.pop() if len(kinds) == 1 else DEFAULT_KIND
+    return KINDS[kind].render(result, paper_rows)
+
+
+def write_outputs(result: ScenarioResult, out: Path | str) -> Path:
+    """Write ``out/<name>/`` atomically and return it; the previous report survives a failure."""
+    final = Path(out) / result.scenario.name
+    with atomic_folder(final) as tmp:
+        for c in result.cases:
+            write_csv(tmp / f"trajectory-{c.case_id}.csv", c)
+        start = time.perf_counter()
+        rows = paper_comparison(result.scenario)
+        html = render_scenario(result, rows)
+        result.seconds["report"] = time.perf_counter() - start
+        (tmp / "index.html").write_text(html, encoding="utf-8")
+        summary = summary_dict(result, rows)
+        (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    result.out_dir = final
+    return final
+
+
+def run_scenario_file(path: Path | str, out: Path | str = "reports",
+                      on_case: Callable[[CaseResult], None] | None = None) -> ScenarioResult:
+    """``twbr run``: load (InputError, exit 2, nothing written), run, write the report.
+
+    Returns the result; ``result.passed`` is False when a declared check failed (the
+    report is written all the same and shows the failure).
+    """
+    start = time.perf_counter()
+    scenario = load_scenario(path)
+    result = run_scenario(scenario, on_case)
+    result.seconds["simulate"] = sum(c.seconds for c in result.cases)
+    write_outputs(result, out)
+    result.seconds["total"] = time.perf_counter() - start
+    return result

@@ -1,0 +1,322 @@
+"""``twbr sweep``: run (or resume) a sweep's chunks on local processes or a Dask cluster and
+write ``DIR/<name>/`` (``results.csv``, ``index.html``, ``summary.json``, the sweep file).
+
+The file format and the sampling are :mod:`twbr_cli.config.sweep`. Finished chunks are kept
+in ``DIR/.<name>.partial/``; running the same command again skips them. Results do not
+depend on the chunking or the number of workers: each case is computed independently.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import shutil
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from ..config.sweep import SCALAR_PER_BATCH, base_value, load_sweep
+from ..dynamics import models
+from ..dynamics.state import STATE_LABELS, Idx
+from ..errors import InputError, TwbrError
+from ..kinds import kind_of
+from ..records import Case, Simulation, SweepResult, SweepSpec
+from ..report.sweep import render_report
+from ..sim.settings import SimulationError
+from .executor import Executor
+from .files import atomic_folder, atomic_write
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """One work unit: the base case, settings, and the sample values of a slice of cases."""
+
+    index: int
+    base: Case
+    simulation: Simulation
+    values: dict[str, np.ndarray]  # varied key -> (n,)
+
+
+def _apply(base: Case, values: dict[str, Any]) -> Case:
+    """The base case with the varied keys set (scalars, or arrays (n,) for a batch)."""
+    params = {k: v for k, v in values.items() if k.startswith("params.")}
+    n = max((np.size(v) for v in values.values()), default=1)
+    x0 = base.x0.copy()
+    if any(k.startswith("initial_state.") for k in values):
+        if any(np.ndim(v) for v in values.values()):
+            x0 = np.repeat(base.x0[:, None], n, axis=1)
+        for k, v in values.items():
+            if k.startswith("initial_state."):
+                x0[Idx[k.partition(".")[2]]] = v
+    settings = base.settings
+    sk = {k.partition(".")[2]: (v if isinstance(v, str) else float(v)) for k, v in values.items()
+          if k.startswith("integration.")}
+    if sk:
+        settings = dataclasses.replace(settings, **sk)
+    model = base.model
+    if "model" in values:
+        model = values["model"]  # a str, or an array of coupling factors for batches
+    tau = (values.get("tau1", base.tau[0]), values.get("tau2", base.tau[1]))
+    plant = base.params.replace(**{k.partition(".")[2]: v for k, v in params.items()})
+    case = dataclasses.replace(base, model=model, params=plant, x0=x0, settings=settings, tau=tau)
+    return kind_of(base).sweep_apply(case, values)
+
+
+def _batch_values(values: dict[str, np.ndarray]) -> dict[str, Any]:
+    """Column arrays as the batch functions take them (models as coupling factors)."""
+    out: dict[str, Any] = {}
+    for k, v in values.items():
+        if k == "model":
+            out[k] = np.array([models.as_model(m).coupling for m in v])
+        elif k in SCALAR_PER_BATCH:
+            out[k] = v[0] if k == "controller.model" else float(v[0])  # one value per sub-batch
+        else:
+            out[k] = np.asarray(v, float)
+    return out
+
+
+def run_chunk(chunk: Chunk) -> dict[str, np.ndarray]:
+    """Metrics of every case of a chunk, ``{column: (n,)}``. A top-level function, for workers."""
+    sim = chunk.simulation
+    base = chunk.base
+    kind = kind_of(base)
+    n = len(next(iter(chunk.values.values())))
+    t_end = sim.t_end if sim.t_end is not None else base.settings.t_end
+    if sim.path == "single":
+        rows: list[dict[str, float]] = []
+        for j in range(n):
+            case = _apply(base, {k: v[j] for k, v in chunk.values.items()})
+            label = f"sample {chunk.index}:{j}"
+            try:
+                rows.append(kind.sweep_single(case, t_end, label))
+            except (SimulationError, ValueError) as err:
+                rows.append({"error": str(err), **kind.sweep_failed_row()})
+        keys = sorted({k for r in rows for k in r if k != "error"})
+        out = {k: np.array([r.get(k, math.nan) for r in rows], float) for k in keys}
+        out["failed"] = np.array([1.0 if "error" in r else 0.0 for r in rows])
+        return out
+    for key in SCALAR_PER_BATCH:
+        if key in chunk.values and len(set(np.asarray(chunk.values[key]).tolist())) > 1:
+            # ControllerConfig holds one model and one rate: run each value's cases as a sub-batch
+            col = np.asarray(chunk.values[key])
+            parts: dict[str, np.ndarray] = {}
+            for value in sorted(set(col.tolist())):
+                sel = col == value
+                sub = {k: np.asarray(v)[sel] for k, v in chunk.values.items()}
+                for k, v in run_chunk(dataclasses.replace(chunk, values=sub)).items():
+                    parts.setdefault(k, np.full(n, math.nan))[sel] = v
+            return parts
+    case = _apply(base, _batch_values(chunk.values))
+    x0 = case.x0 if case.x0.ndim == 2 else np.repeat(case.x0[:, None], n, axis=1)
+    res = kind.sweep_batch(case, x0, t_end, sim.dt, sim.substeps, sim.backend)
+    out = {k: np.asarray(v, float) for k, v in res.metrics.items()}
+    out.update({f"final_{s}": res.final_states[i] for i, s in enumerate(STATE_LABELS)})
+    out["failed"] = (~res.finite).astype(float)
+    return out
+
+
+def _chunks(spec: SweepSpec) -> list[Chunk]:
+    size = spec.simulation.chunk_size
+    n = spec.n_samples
+    values = {k: spec.samples[k] for k in spec.varied}
+    return [Chunk(i, spec.base, spec.simulation, {k: v[a:a + size] for k, v in values.items()})
+            for i, a in enumerate(range(0, n, size))]
+
+
+def _savez(path: str, arrays: dict[str, np.ndarray]) -> None:
+    with open(path, "wb") as fh:
+        np.savez(fh, **arrays)
+
+
+def _warm_up(spec: SweepSpec) -> None:
+    """Step the base case for two periods in this process: the numba kernels compile (or load
+    from numba's cache) once, before the worker processes fork from it."""
+    if spec.simulation.path == "batch":
+        kind_of(spec.base).sweep_warm_up(spec.base, spec.simulation.dt, spec.simulation.backend)
+
+
+class Interrupted(TwbrError):
+    """The user interrupted a sweep; finished chunks are kept for the next run."""
+
+    exit_code = 130
+
+
+class Progress(Protocol):
+    """What a sweep tells about its progress (the CLI draws a bar from it)."""
+
+    def start(self, total: int, completed: int) -> None: ...
+
+    def advance(self, n: int) -> None: ...
+
+    def stop(self) -> None: ...
+
+
+def run_sweep(spec: SweepSpec, out: Path, scheduler: str | None = None, workers: int | None = None,
+              progress: Progress | None = None) -> SweepResult:
+    """Run (or resume) a sweep and write ``out/<name>/``."""
+    t0 = time.perf_counter()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    partial = out / f".{spec.name}.partial"
+    digest = spec.digest()
+    stamp = partial / "sweep.json"
+    if partial.exists():
+        try:
+            same = json.loads(stamp.read_text()).get("digest") == digest
+        except (OSError, ValueError):
+            same = False
+        if not same:
+            shutil.rmtree(partial)
+    (partial / "chunks").mkdir(parents=True, exist_ok=True)
+    atomic_write(stamp, lambda p: p.write_text(json.dumps({"digest": digest, "name": spec.name})))
+
+    chunks = _chunks(spec)
+    done: dict[int, dict[str, np.ndarray]] = {}
+    for ch in chunks:
+        f = partial / "chunks" / f"chunk-{ch.index:05d}.npz"
+        if f.exists():
+            try:
+                with np.load(f) as z:
+                    done[ch.index] = {k: z[k] for k in z.files}
+            except (OSError, ValueError):
+                f.unlink()
+    resumed = len(done)
+    resumed_ids = set(done)
+    todo = [ch for ch in chunks if ch.index not in done]
+    if todo:
+        _warm_up(spec)
+        try:
+            executor = Executor(scheduler, workers)
+        except TwbrError:
+            if not done:  # nothing computed yet: leave nothing behind
+                shutil.rmtree(partial, ignore_errors=True)
+            raise
+        bar = progress
+        try:
+            if bar is not None:
+                bar.start(spec.n_samples, sum(len(next(iter(c.values.values()))) for c in chunks
+                                              if c.index in done))
+            for ch, result in executor.map_unordered(run_chunk, todo):
+                f = partial / "chunks" / f"chunk-{ch.index:05d}.npz"
+                atomic_write(f, lambda p, r=result: _savez(p, r))
+                done[ch.index] = result
+                if bar is not None:
+                    bar.advance(len(next(iter(ch.values.values()))))
+        except KeyboardInterrupt:
+            raise Interrupted(f"interrupted: {len(done)} of {len(chunks)} chunks kept in {partial}; "
+                              "run the same command to resume") from None
+        finally:
+            if bar is not None:
+                bar.stop()
+            executor.close()
+
+    metrics = _assemble(chunks, done)
+    table = _table(spec, metrics)
+    passed = table["passed"]
+    folder = out / spec.name
+    seconds = time.perf_counter() - t0
+    steps = 0
+    if spec.simulation.path == "batch":
+        t_end = spec.simulation.t_end or spec.base.settings.t_end
+        steps = kind_of(spec.base).sweep_rk4_steps(spec.base, t_end, spec.simulation.dt,
+                                                   spec.simulation.substeps)
+        # only the cases computed in this run (resumed chunks cost nothing now)
+        steps *= sum(len(next(iter(c.values.values()))) for c in chunks if c.index >= 0) - sum(
+            len(next(iter(c.values.values()))) for c in chunks if c.index in resumed_ids)
+    result = SweepResult(spec.name, folder, spec.n_samples, int(np.sum(passed == 1.0)),
+                         int(np.sum(table["failed"])), resumed, seconds, steps, list(table),
+                         base_values=_base_values(spec))
+    _write_outputs(spec, table, result, out)
+    shutil.rmtree(partial, ignore_errors=True)
+    return result
+
+
+def _base_values(spec: SweepSpec) -> dict[str, float]:
+    """The base case's value of every numeric varied column (``rel.*``, ``error_size``: 0)."""
+    out: dict[str, float] = {}
+    for key in spec.samples:
+        if key.startswith("rel.") or key == "error_size":
+            out[key] = 0.0
+            continue
+        try:
+            v = base_value(key, spec.base)
+        except (AttributeError, KeyError):
+            continue
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            out[key] = float(v)
+    return out
+
+
+def _assemble(chunks: list[Chunk], done: dict[int, dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    keys = sorted({k for r in done.values() for k in r})
+    out = {}
+    for k in keys:
+        parts = [done[c.index].get(k, np.full(len(next(iter(c.values.values()))), math.nan)) for c in chunks]
+        out[k] = np.concatenate(parts)
+    return out
+
+
+def _table(spec: SweepSpec, metrics: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Columns of results.csv: sample index, the inputs, the metrics, and ``passed``."""
+    n = spec.n_samples
+    table: dict[str, np.ndarray] = {"sample": np.arange(n)}
+    for k in spec.samples:
+        table[k] = spec.samples[k]
+    for k, v in metrics.items():
+        table[k] = v
+    metric, below = spec.success
+    if metric not in metrics:
+        raise InputError(f"success: no metric {metric!r} in the results ({', '.join(sorted(metrics))})",
+                         spec.source)
+    v = metrics[metric]
+    ok = (v < below) if below is not None else (v == 1.0)
+    table["passed"] = np.where(np.isfinite(v), ok, False).astype(float)
+    return table
+
+
+def write_csv(path: Path | str, table: dict[str, np.ndarray]) -> None:
+    """One row per sample; numbers with 17 significant digits (round-trip exact)."""
+    cols = list(table)
+    with open(path, "w", encoding="utf-8", newline="") as fh:
+        fh.write(",".join(cols) + "\n")
+        n = len(table[cols[0]])
+        for i in range(n):
+            cells = []
+            for c in cols:
+                v = table[c][i]
+                if isinstance(v, str):
+                    cells.append(v)
+                elif c in ("sample",):
+                    cells.append(str(int(v)))
+                elif c in ("passed", "balanced", "failed"):
+                    cells.append("nan" if not np.isfinite(v) else str(int(v)))
+                else:
+                    cells.append(repr(float(v)))
+            fh.write(",".join(cells) + "\n")
+
+
+def _write_outputs(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepResult, out: Path) -> None:
+    with atomic_folder(out / spec.name) as tmp:
+        write_csv(tmp / "results.csv", table)
+        (tmp / "sweep.yaml").write_text(spec.text, encoding="utf-8")
+        summary = {
+            "sweep": spec.name, "base": str(spec.base_path), "case": spec.case_id, "samples": spec.n_samples,
+            "passed": result.n_passed, "failed_to_integrate": result.n_failed,
+            "success": {"metric": spec.success[0], "below": spec.success[1]},
+            "varied": list(spec.varied), "simulation": dataclasses.asdict(spec.simulation),
+            "seconds": result.seconds, "rk4_steps": result.rk4_steps,
+            **kind_of(spec.base).sweep_summary(table),
+        }
+        (tmp / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
+        (tmp / "index.html").write_text(render_report(spec, table, result), encoding="utf-8")
+
+
+def run_sweep_file(path: Path | str, out: Path | str = "reports", scheduler: str | None = None,
+                   workers: int | None = None, progress: Progress | None = None) -> SweepResult:
+    """``twbr sweep``: load, validate (errors: :class:`InputError`, nothing written), run, report."""
+    spec = load_sweep(path)
+    return run_sweep(spec, Path(out), scheduler=scheduler, workers=workers, progress=progress)

@@ -1,0 +1,229 @@
+r"""The digital closed loop: the controller sampled at ``rate_hz``, the plant in between.
+
+The plant
+---------
+:func:`simulate_closed_loop` integrates the plant (MM or CM, its own parameters) between
+samples with a fixed-step classical Runge-Kutta scheme (:func:`plant_step`, ``substeps`` per
+sample) together with the motors' work ``W = int tau1 (phi1dot - gd) + tau2 (phi2dot - gd) dt``,
+so the work-energy residual ``E(t) - E(0) - W(t)`` checks the run (zero for an MM plant up to
+integration error; for a CM plant it equals the work of CM's spurious term). The scheme is
+held to ``solve_ivp`` (DOP853, tight tolerances) re-integrating the same held torques in
+``tests/test_control.py``; ``integrator="solve_ivp"`` runs one ``solve_ivp`` per sample instead.
+Accuracy, measured on the paper's start with 1 ms samples: one RK4 step per sample stays within
+1.7e-9 (largest state component, SI units) of DOP853 at 1e-13 over 1 s, and two steps within
+1.0e-10 (order 4); over 2 s of closed loop it is 2e-10 from the ``solve_ivp`` option at 1e-11
+and 2.6x faster (``benchmarks/bench_closed_loop.py``). The work-energy residual of the paper's
+30 s MM run is 1.4e-9 J (sgn) and 9e-12 J (boundary layer) for an energy that grows by 140 J.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from ..control.sliding_mode import (
+    CTRL_STATE_LABELS,
+    ControllerConfig,
+    advance_controller_state,
+    control_law,
+    initial_controller_state,
+)
+from ..dynamics import models
+from ..dynamics.models import Model
+from ..dynamics.params import RobotParams
+from ..dynamics.state import N_STATE
+from .open_loop import integrate
+from .settings import IntegrationSettings, SimulationError, Trajectory, check_finite
+
+
+def _augmented_rhs(x: np.ndarray, p: RobotParams, tau1: Any, tau2: Any, coupling: Any) -> np.ndarray:
+    """Derivative of ``(state, W)``: the model's ``rhs`` and the motors' power."""
+    dx = models.rhs(0.0, x[:N_STATE], p, (tau1, tau2), coupling)
+    dw = models.motor_power(x[:N_STATE], p, tau1, tau2)
+    return np.concatenate([dx, np.asarray(dw, dtype=float)[None, ...] + 0.0 * dx[:1]], axis=0)
+
+
+def plant_step(
+    x: np.ndarray,
+    tau1: Any,
+    tau2: Any,
+    dt: float,
+    plant_model: Model | str | float,
+    plant_params: RobotParams,
+    substeps: int = 1,
+    work: Any = 0.0,
+) -> tuple[np.ndarray, Any]:
+    """Advance the plant over one held-torque interval with classical RK4.
+
+    Parameters
+    ----------
+    x : ndarray, shape (7,) or (7, N)
+    tau1, tau2 : float or ndarray (N,)
+        Torques held over the interval [N m].
+    dt : float
+        Interval [s]; split into ``substeps`` equal RK4 steps.
+    plant_model : Model, name, or coupling factor(s)
+    plant_params : RobotParams
+    work : float or ndarray (N,)
+        Motor work so far [J]; returned advanced by the same scheme.
+
+    Returns
+    -------
+    x_next, work_next
+    """
+    coupling = models._coupling(plant_model)
+    y = np.concatenate([np.asarray(x, dtype=float), np.asarray(work, dtype=float)[None, ...] + 0.0 * x[:1]])
+    h = dt / substeps
+    for _ in range(substeps):
+        k1 = _augmented_rhs(y, plant_params, tau1, tau2, coupling)
+        k2 = _augmented_rhs(y + 0.5 * h * k1, plant_params, tau1, tau2, coupling)
+        k3 = _augmented_rhs(y + 0.5 * h * k2, plant_params, tau1, tau2, coupling)
+        k4 = _augmented_rhs(y + h * k3, plant_params, tau1, tau2, coupling)
+        y = y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return y[:N_STATE], y[N_STATE]
+
+
+INTEGRATORS: tuple[str, ...] = ("rk4", "solve_ivp")
+
+#: Extra series a closed-loop :class:`Trajectory` carries, at its output samples.
+EXTRA_LABELS: tuple[str, ...] = (
+    "tau1", "tau2", "s1", "s2", "s3", "tau_v", "tau_w", "udot_d", "work", "work_energy_residual",
+    "xi", "xi_d", "u_d", "theta_d",
+)
+
+#: Series whose range over every control sample since the previous output sample is kept as
+#: ``<name>_lo`` / ``<name>_hi``: with sgn they chatter with a period of two control samples,
+#: which output samples taken every 10 control samples would alias to one phase.
+ENVELOPE_LABELS: tuple[str, ...] = ("tau1", "tau2", "s1", "s2", "s3")
+
+
+def control_grid(settings: IntegrationSettings, config: ControllerConfig) -> tuple[int, np.ndarray]:
+    """Number of control samples over the run and the sample index of each output time.
+
+    The run length and the output interval must be whole numbers of control periods.
+    """
+    n = settings.t_end * config.rate_hz
+    m = settings.sample_dt * config.rate_hz
+    if abs(n - round(n)) > 1e-6 or abs(m - round(m)) > 1e-6 or round(m) < 1:
+        raise ValueError(
+            f"t_end ({settings.t_end} s) and sample_dt ({settings.sample_dt} s) must be whole multiples "
+            f"of the control period 1/rate_hz = {config.dt:g} s"
+        )
+    n_ctrl = int(round(n))
+    idx = np.rint(settings.sample_times() * config.rate_hz).astype(int)
+    return n_ctrl, idx
+
+
+def simulate_closed_loop(
+    plant_model: Model | str,
+    plant_params: RobotParams,
+    x0: np.ndarray,
+    config: ControllerConfig,
+    settings: IntegrationSettings = IntegrationSettings(t_end=30.0),
+    label: str = "case",
+    *,
+    integrator: str = "rk4",
+    substeps: int = 1,
+) -> Trajectory:
+    """Digital closed loop: ``control_step`` every ``1/rate_hz``, plant integrated in between.
+
+    Parameters
+    ----------
+    plant_model : Model or str
+        The plant's equations (the paper's study: MM).
+    plant_params : RobotParams
+    x0 : ndarray, shape (7,)
+    config : ControllerConfig
+    settings : IntegrationSettings
+        ``t_end`` and ``sample_dt`` (whole multiples of the control period); with
+        ``integrator="solve_ivp"`` also the method and tolerances.
+    label : str
+        Case name for error messages.
+    integrator : {"rk4", "solve_ivp"}
+        Fixed-step RK4 (``substeps`` per sample, the default) or one ``solve_ivp`` per sample.
+    substeps : int
+        RK4 steps per control period.
+
+    Returns
+    -------
+    Trajectory
+        States at the output samples; ``extra`` holds :data:`EXTRA_LABELS` at the same samples
+        (torques and sliding variables are those computed at the sample and held after it),
+        their range over the control samples from the previous output sample to this one
+        (both included; ``tau1_lo``, ``tau1_hi``, ... for :data:`ENVELOPE_LABELS`), and the
+        full-rate summaries ``peak_abs_tau1``, ``peak_abs_tau2`` and ``torque_total_variation``
+        (one element each).
+    """
+    plant_model = models.as_model(plant_model)
+    if integrator not in INTEGRATORS:
+        raise ValueError(f"integrator must be one of {', '.join(INTEGRATORS)}, got {integrator!r}")
+    if int(substeps) != substeps or substeps < 1:
+        raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+    x = np.asarray(x0, dtype=float).copy()
+    if x.shape != (N_STATE,):
+        raise ValueError(f"x0 must have shape ({N_STATE},), got {x.shape}")
+    check_finite(label, np.zeros(1), x[:, None])
+    n_ctrl, out_idx = control_grid(settings, config)
+    dt = config.dt
+    coupling = plant_model.coupling
+    z = initial_controller_state(x, config)
+    w = 0.0
+    e0 = float(models.total_energy(x, plant_params))
+
+    n_out = out_idx.size
+    states = np.empty((N_STATE, n_out))
+    extra = {k: np.empty(n_out) for k in EXTRA_LABELS}
+    extra.update({f"{k}_{side}": np.empty(n_out) for k in ENVELOPE_LABELS for side in ("lo", "hi")})
+    peak1 = peak2 = tv = 0.0
+    prev: tuple[float, float] | None = None
+    lo = [math.inf] * len(ENVELOPE_LABELS)
+    hi = [-math.inf] * len(ENVELOPE_LABELS)
+    j = 0
+    for k in range(n_ctrl + 1):
+        t = k * dt
+        with np.errstate(all="ignore"):
+            out = control_law(x, z, config)
+        tau1, tau2 = float(out.tau1), float(out.tau2)
+        values = (tau1, tau2, float(out.s1), float(out.s2), float(out.s3))
+        lo = [min(a, b) for a, b in zip(lo, values)]
+        hi = [max(a, b) for a, b in zip(hi, values)]
+        if k < n_ctrl:  # the held torques act over [t, t + dt); the final sample is only recorded
+            peak1, peak2 = max(peak1, abs(tau1)), max(peak2, abs(tau2))
+            if prev is not None:
+                tv += abs(tau1 - prev[0]) + abs(tau2 - prev[1])
+            prev = (tau1, tau2)
+        if j < n_out and out_idx[j] == k:
+            states[:, j] = x
+            recorded = {"tau1": tau1, "tau2": tau2, "s1": out.s1, "s2": out.s2, "s3": out.s3,
+                        "tau_v": out.tau_v, "tau_w": out.tau_w, "udot_d": out.udot_d, "work": w}
+            for name, value in recorded.items():
+                extra[name][j] = value
+            for i, name in enumerate(CTRL_STATE_LABELS):
+                extra[name][j] = z[i]
+            for i, name in enumerate(ENVELOPE_LABELS):
+                extra[name + "_lo"][j], extra[name + "_hi"][j] = lo[i], hi[i]
+            lo, hi = list(values), list(values)  # the next envelope starts at this sample
+            j += 1
+        if k == n_ctrl:
+            break
+        z = advance_controller_state(x, z, out.udot_d, config)
+        if integrator == "rk4":
+            with np.errstate(all="ignore"):  # a diverging run is reported below, not warned about
+                x, w = plant_step(x, tau1, tau2, dt, coupling, plant_params, substeps, w)
+            w = float(w)
+        else:
+            def fun(_t: float, y: np.ndarray, tau1: float = tau1, tau2: float = tau2) -> np.ndarray:
+                return _augmented_rhs(y, plant_params, tau1, tau2, coupling)
+
+            sol = integrate(fun, np.append(x, w), settings, label, t_span=(t, t + dt))
+            x, w = sol.y[:N_STATE, -1].copy(), float(sol.y[N_STATE, -1])
+        if not np.all(np.isfinite(x)):
+            raise SimulationError(f"case {label!r}: state became non-finite at t = {t + dt:.6g} s")
+    extra["work_energy_residual"] = models.total_energy(states, plant_params) - e0 - extra["work"]
+    extra["peak_abs_tau1"] = np.array([peak1])
+    extra["peak_abs_tau2"] = np.array([peak2])
+    extra["torque_total_variation"] = np.array([tv])
+    return Trajectory(t=settings.sample_times(), states=states, model=plant_model, params=plant_params,
+                      extra=extra, nfev=4 * substeps * n_ctrl if integrator == "rk4" else 0)
