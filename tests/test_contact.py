@@ -7,6 +7,7 @@ memory).
 
 from __future__ import annotations
 
+import conftest
 import numpy as np
 import pytest
 
@@ -19,18 +20,12 @@ PARAMS = (RobotParams.table5(), RobotParams.eq14())
 
 
 def _random_states(rng: np.random.Generator, n: int) -> np.ndarray:
-    x = np.zeros((7, n))
-    x[Idx.theta] = rng.uniform(-np.pi, np.pi, n)
-    x[Idx.gamma] = rng.uniform(-np.pi, np.pi, n)
-    x[Idx.u] = rng.uniform(-5, 5, n)
-    x[Idx.theta_dot] = rng.uniform(-3, 3, n)
-    x[Idx.gamma_dot] = rng.uniform(-12, 12, n)
-    return x
+    return conftest.random_states(rng, n, x=(0, 0), y=(0, 0), theta=(-np.pi, np.pi), gamma=(-np.pi, np.pi),
+                                  u=(-5, 5), theta_dot=(-3, 3), gamma_dot=(-12, 12))
 
 
 def _random_params(rng: np.random.Generator, n: int) -> RobotParams:
-    base = RobotParams.table5().as_dict()
-    return RobotParams(**{k: v * rng.uniform(0.5, 2.0, n) for k, v in base.items()})
+    return conftest.random_params(rng, n, spread=(0.5, 2.0))
 
 
 @pytest.mark.parametrize("model", ["modified", "conventional"])

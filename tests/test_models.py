@@ -7,6 +7,7 @@ of it, by differentiating ``dynamics_models.total_energy`` numerically along ``d
 
 from __future__ import annotations
 
+import conftest
 import numpy as np
 import pytest
 from scipy.integrate import simpson
@@ -23,21 +24,12 @@ RNG_SEED = 20240613
 
 def random_states(n: int, rng: np.random.Generator) -> np.ndarray:
     """A batch ``(7, n)`` of states covering every tilt, both yaw senses, fast and slow."""
-    x = np.empty((7, n))
-    x[Idx.x] = rng.uniform(-5, 5, n)
-    x[Idx.y] = rng.uniform(-5, 5, n)
-    x[Idx.theta] = rng.uniform(-10, 10, n)
-    x[Idx.gamma] = rng.uniform(-2 * np.pi, 2 * np.pi, n)
-    x[Idx.u] = rng.uniform(-5, 5, n)
-    x[Idx.theta_dot] = rng.uniform(-4, 4, n)
-    x[Idx.gamma_dot] = rng.uniform(-8, 8, n)
-    return x
+    return conftest.random_states(rng, n)
 
 
 def random_params(n: int, rng: np.random.Generator) -> RobotParams:
     """Parameters each scaled by a random factor in [0.3, 3] around Table 5 (arrays (n,))."""
-    base = RobotParams.table5()
-    return base.replace(**{k: getattr(base, k) * rng.uniform(0.3, 3.0, n) for k in PARAM_KEYS})
+    return conftest.random_params(rng, n, spread=(0.3, 3.0))
 
 
 def numerical_energy_rate(state, p, tau1=0.0, tau2=0.0, model=Model.MODIFIED, eps=1e-6):

@@ -11,9 +11,9 @@ from typing import Any
 
 import numpy as np
 
-from ..config.scenario import Scenario
 from ..dynamics import models
 from ..dynamics.params import RobotParams
+from ..records import Scenario
 
 #: The paper prints energies to 0.01 J: a difference within half of that is a match.
 PRINT_ROUNDING_J = 0.005

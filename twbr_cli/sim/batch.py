@@ -54,6 +54,7 @@ from ..dynamics.state import N_STATE, Idx
 from . import metrics
 from .closed_loop import plant_step
 from .metrics import GAMMA_TOL, OUTCOME_WINDOW, TRACKING_FROM, classify_outcome
+from .rk4 import rk4_step
 
 BACKENDS: tuple[str, ...] = ("auto", "numpy", "numba")
 
@@ -167,11 +168,7 @@ def _rk4_numpy(x: np.ndarray, h: float, p: RobotParams, tau: tuple[Any, Any], c:
         s = y[:N_STATE]
         return np.concatenate([models.rhs(0.0, s, p, tau, c), models.motor_power(s, p, tau[0], tau[1])[None]])
 
-    k1 = f(x)
-    k2 = f(x + 0.5 * h * k1)
-    k3 = f(x + 0.5 * h * k2)
-    k4 = f(x + h * k3)
-    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return rk4_step(f, x, h)
 
 
 def _open_loop_numpy(c, p, x0, tau, dt, n):

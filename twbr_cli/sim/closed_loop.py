@@ -35,6 +35,7 @@ from ..dynamics.models import Model
 from ..dynamics.params import RobotParams
 from ..dynamics.state import N_STATE
 from .open_loop import integrate
+from .rk4 import rk4_step
 from .settings import IntegrationSettings, SimulationError, Trajectory, check_finite
 
 
@@ -76,12 +77,11 @@ def plant_step(
     coupling = models._coupling(plant_model)
     y = np.concatenate([np.asarray(x, dtype=float), np.asarray(work, dtype=float)[None, ...] + 0.0 * x[:1]])
     h = dt / substeps
+    def fun(z: np.ndarray) -> np.ndarray:
+        return _augmented_rhs(z, plant_params, tau1, tau2, coupling)
+
     for _ in range(substeps):
-        k1 = _augmented_rhs(y, plant_params, tau1, tau2, coupling)
-        k2 = _augmented_rhs(y + 0.5 * h * k1, plant_params, tau1, tau2, coupling)
-        k3 = _augmented_rhs(y + 0.5 * h * k2, plant_params, tau1, tau2, coupling)
-        k4 = _augmented_rhs(y + h * k3, plant_params, tau1, tau2, coupling)
-        y = y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        y = rk4_step(fun, y, h)
     return y[:N_STATE], y[N_STATE]
 
 

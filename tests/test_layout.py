@@ -1,0 +1,148 @@
+"""The package's shape, as its docstring states it: layers import downward only, at module top.
+
+Read from the source with ``ast`` (nothing is imported), so a violation names the file and line:
+- every twbr import goes to the importer's own layer or a lower one (:data:`LAYERS`);
+- no import cycle between modules;
+- no twbr module imported inside a function, except :data:`LATE_IMPORTS` (the CLI defers its
+  commands' imports to keep ``--help`` fast; the numba kernels import numba, an optional heavy
+  package, only when a batch asks for them);
+- no module over :data:`MAX_LINES` lines.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[1] / "twbr_cli"
+
+#: Lowest first: a module may import from its own layer and the layers before it.
+LAYERS: tuple[str, ...] = (
+    "errors", "schema", "dynamics", "derive", "control", "sim", "records", "analysis", "report",
+    "kinds", "config", "run", "cli",
+)
+#: Modules that are not a layer of their own: the package root (version) and ``python -m twbr_cli``.
+ROOT_MODULES = {"__init__": -1, "__main__": len(LAYERS)}
+
+#: ``(importing module, imported module)`` pairs allowed inside a function, with the reason.
+LATE_IMPORTS: dict[tuple[str, str], str] = {
+    ("sim.batch", "sim.batch_kernels"): "importing the kernels imports numba (optional, heavy)",
+}
+MAX_LINES = 700
+
+
+def _modules() -> dict[str, Path]:
+    out = {}
+    for path in sorted(PACKAGE.rglob("*.py")):
+        rel = path.relative_to(PACKAGE).with_suffix("")
+        parts = rel.parts[:-1] if rel.name == "__init__" and len(rel.parts) > 1 else rel.parts
+        out[".".join(parts)] = path
+    return out
+
+
+MODULES = _modules()
+
+
+def _layer(module: str) -> int:
+    if module in ROOT_MODULES:
+        return ROOT_MODULES[module]
+    return LAYERS.index(module.split(".")[0])
+
+
+def _resolve(importer: str, path: Path, node: ast.ImportFrom | ast.Import) -> list[str]:
+    """The twbr modules an import statement names (``pkg.mod`` without the ``twbr_cli.`` prefix)."""
+    if isinstance(node, ast.Import):
+        names = [a.name for a in node.names if a.name == "twbr_cli" or a.name.startswith("twbr_cli.")]
+        return [n.removeprefix("twbr_cli").lstrip(".") or "__init__" for n in names]
+    if node.level == 0:
+        if node.module is None or not (node.module == "twbr_cli" or node.module.startswith("twbr_cli.")):
+            return []
+        base = node.module.removeprefix("twbr_cli").lstrip(".")
+    else:
+        package = importer.split(".") if path.name == "__init__.py" else importer.split(".")[:-1]
+        if importer in ROOT_MODULES:
+            package = []
+        package = package[: len(package) - (node.level - 1)] if node.level > 1 else package
+        base = ".".join([*package, *([node.module] if node.module else [])])
+    out = []
+    for alias in node.names:
+        candidate = f"{base}.{alias.name}" if base else alias.name
+        out.append(candidate if candidate in MODULES else (base or "__init__"))
+    return out
+
+
+def _imports() -> list[tuple[str, str, int, bool]]:
+    """``(importer, imported, line, inside a function)`` for every twbr import in the package."""
+    found = []
+    for module, path in MODULES.items():
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        late: set[int] = set()
+        for fn in ast.walk(tree):
+            if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                late |= {id(n) for n in ast.walk(fn) if isinstance(n, (ast.Import, ast.ImportFrom))}
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.Import, ast.ImportFrom)):
+                for target in _resolve(module, path, node):
+                    if target != module:
+                        found.append((module, target, node.lineno, id(node) in late))
+    return found
+
+
+IMPORTS = _imports()
+
+
+def test_every_module_is_in_a_layer() -> None:
+    for module in MODULES:
+        assert module in ROOT_MODULES or module.split(".")[0] in LAYERS, module
+
+
+def test_imports_go_downward() -> None:
+    upward = [f"twbr_cli/{MODULES[a].relative_to(PACKAGE)}:{line}: {a} imports {b}"
+              for a, b, line, _ in IMPORTS if _layer(b) > _layer(a)]
+    assert not upward, "\n".join(upward)
+
+
+def test_no_twbr_import_inside_a_function() -> None:
+    late = [f"twbr_cli/{MODULES[a].relative_to(PACKAGE)}:{line}: {a} imports {b} inside a function"
+            for a, b, line, is_late in IMPORTS
+            if is_late and a != "cli" and (a, b) not in LATE_IMPORTS]
+    assert not late, "\n".join(late)
+
+
+def test_no_import_cycle() -> None:
+    graph: dict[str, set[str]] = {m: set() for m in MODULES}
+    for a, b, _, is_late in IMPORTS:
+        if not is_late and b in graph:
+            graph[a].add(b)
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(m: str) -> None:
+        state[m] = 1
+        stack.append(m)
+        for n in sorted(graph[m]):
+            if state.get(n) == 1:
+                pytest.fail("import cycle: " + " -> ".join(stack[stack.index(n):] + [n]))
+            if n not in state:
+                visit(n)
+        stack.pop()
+        state[m] = 2
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m)
+
+
+def test_modules_stay_small() -> None:
+    big = {m: n for m, p in MODULES.items() if (n := len(p.read_text(encoding="utf-8").splitlines())) > MAX_LINES}
+    assert not big, f"modules over {MAX_LINES} lines: {big}"
+
+
+def test_the_layer_table_is_the_package_docstring() -> None:
+    """The docstring of twbr_cli lists the layers in the order this test enforces."""
+    import twbr_cli
+
+    listed = [line.split("``")[1] for line in twbr_cli.__doc__.splitlines() if line.startswith("``")]
+    assert tuple(listed) == LAYERS
