@@ -542,7 +542,7 @@ def test_cache_round_trip_and_key(tmp_path: Path, monkeypatch: pytest.MonkeyPatc
 
 def test_paper_notes_in_sync() -> None:
     committed = (ROOT / "docs" / "paper-notes.md").read_text()
-    assert committed == errata.render_markdown(), "run: python -m twbr_cli.errata"
+    assert committed == errata.render_markdown(), "run: python -m twbr_cli.analysis.errata > docs/paper-notes.md"
 
 
 def test_agreements_name_existing_tests() -> None:

@@ -1,4 +1,4 @@
-"""The paper ledger (twbr_cli/ledger.py): every claim's check gives the right status on small
+"""The paper ledger (twbr_cli/analysis/ledger.py): every claim's check gives the right status on small
 fabricated records, for the outcome that reproduces the paper and for one that does not (so no
 claim can only pass); a missing study is "not checked"; the index renders the rows; and (slow)
 ``reproduce_paper`` on the shipped scenarios writes a row for every claim."""

@@ -98,7 +98,7 @@ def derive(
         if check:
             residuals = _derive.check_residuals(samples=samples, seed=seed)
             typer.echo(
-                f"Kane and Lagrange vs twbr_cli.models, MM and CM, {samples} random states, "
+                f"Kane and Lagrange vs twbr_cli.dynamics.models, MM and CM, {samples} random states, "
                 f"torques and parameter sets (seed {seed}):"
             )
             for name, value in residuals.items():

@@ -8,7 +8,7 @@ and names the test that shows it. ``status`` is one of:
 - ``"unexplained"``: the paper's number is not reproduced and no cause is confirmed.
 
 ``docs/paper-notes.md`` is generated from :data:`ERRATA` by :func:`render_markdown`
-(``python -m twbr_cli.errata`` rewrites it; ``tests/test_derive.py`` checks it is in sync).
+(``python -m twbr_cli.analysis.errata > docs/paper-notes.md`` rewrites it; ``tests/test_derive.py`` checks it is in sync).
 The ``test`` field names pytest node ids, separated by ``"; "``.
 """
 
@@ -234,10 +234,10 @@ def render_markdown(errata: tuple[Erratum, ...] = ERRATA) -> str:
     lines = [
         "# Paper notes: the errata ledger",
         "",
-        "<!-- Generated from twbr_cli/errata.py by `python -m twbr_cli.errata`; do not edit by hand. -->",
+        "<!-- Generated from twbr_cli/analysis/errata.py by `python -m twbr_cli.analysis.errata > docs/paper-notes.md`; do not edit by hand. -->",
         "",
         "Each entry is a place where Ghaffari, Shariati & Shamekhi's printed equations, appendix formulas or",
-        "reported numbers disagree with twbr's own derivation (`twbr_cli/derive.py`: Kane's and Lagrange's",
+        "reported numbers disagree with twbr's own derivation (`twbr_cli/derive/`: Kane's and Lagrange's",
         "methods in sympy.physics.mechanics, shown identical) or with a run, and names the test that "
         "shows it.",
         "Only what the derivation or a run confirms is listed; *unexplained* marks a number twbr could not",
@@ -271,20 +271,5 @@ def render_markdown(errata: tuple[Erratum, ...] = ERRATA) -> str:
     return "\n".join(lines)
 
 
-def write_paper_notes(path: str = "docs/paper-notes.md") -> None:
-    """Write :func:`render_markdown` to ``path`` (through a temporary file, then moved)."""
-    import os
-    import tempfile
-    from pathlib import Path
-
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=".paper-notes-", suffix=".tmp")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(render_markdown())
-    os.chmod(tmp, 0o644)  # mkstemp makes the file private; the notes are a document
-    os.replace(tmp, target)
-
-
-if __name__ == "__main__":  # python -m twbr_cli.errata
-    write_paper_notes()
+if __name__ == "__main__":  # python -m twbr_cli.analysis.errata > docs/paper-notes.md
+    print(render_markdown(), end="")

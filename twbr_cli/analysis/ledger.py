@@ -7,9 +7,9 @@ or figure), the study or studies it is checked on, and a function of those studi
 returning a :class:`Verdict`, one of :data:`STATUSES` and a one-line evidence string with this
 run's numbers. Nothing here holds a verdict: every status is computed from the run.
 
-A study's *record* is its ``summary.json`` dict (:func:`twbr_cli.runner.summary_dict`) plus,
+A study's *record* is its ``summary.json`` dict (:func:`twbr_cli.run.scenario.summary_dict`) plus,
 for open-loop cases, the corner count of the drawn path under ``"path_shape"``
-(:func:`twbr_cli.pathshape.path_shape`), see :func:`study_record`. The pseudo-study
+(:func:`twbr_cli.analysis.pathshape.path_shape`), see :func:`study_record`. The pseudo-study
 :data:`DERIVE` holds ``twbr derive --check``'s residuals when they were cheap to get
 (:func:`derive_record`). The paper's numbers are written here as the paper's (``PAPER_*``).
 """
@@ -406,7 +406,7 @@ def lift_notes(records: Records) -> list[str]:
 
 
 def errata_rows() -> list[dict[str, str]]:
-    """The errata ledger (:data:`twbr_cli.errata.ERRATA`) briefly: ``id, where, status``."""
+    """The errata ledger (:data:`twbr_cli.analysis.errata.ERRATA`) briefly: ``id, where, status``."""
     return [{"id": e.id, "where": e.where, "status": e.status} for e in errata.ERRATA]
 
 

@@ -8,7 +8,7 @@ resamples ``rho`` on a uniform heading grid and reports its spectrum in corners 
 ``depth = std(rho)/mean(rho)``, ``f_peak`` (the dominant frequency), ``P3`` (the share of the
 fluctuation power in 2.5-3.5 corners per turn) and ``tri = depth * P3``.
 
-Used by the paper ledger (:mod:`twbr_cli.ledger`) and by ``docs/fig4_variants.py``; checked on
+Used by the paper ledger (:mod:`twbr_cli.analysis.ledger`) and by ``docs/fig4_variants.py``; checked on
 synthetic paths of known ``rho(phi)`` in ``tests/test_fig4_variants.py``.
 """
 

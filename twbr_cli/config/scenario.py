@@ -25,7 +25,7 @@ Format (every key is checked; unknown keys, wrong types and missing fields are e
         expect: conserved            # optional: conserved | not-conserved
         tolerance: 1.0e-8            # with expect: bound on max |E - E0| / |E0| (relative)
 
-A closed-loop case (the sliding-mode controller of :mod:`twbr_cli.control` on the plant
+A closed-loop case (the sliding-mode controller of :mod:`twbr_cli.control.sliding_mode` on the plant
 ``model``) takes ``controller`` and ``checks`` instead of ``tau`` / ``expect``; an optional
 top-level ``controller:`` section holds defaults that each case's ``controller:`` overrides
 key by key (``gains`` merge gain by gain)::

@@ -8,7 +8,7 @@ Sweep file format (YAML; every key is checked, one line per problem with the fil
     base: paper-closed-loop.yaml         # a scenario file, relative to this file
     case: MM-controller                  # the id of one of its cases
     simulation:                          # optional
-      path: batch                        # batch (fixed-step RK4, twbr_cli.batch) | single (per case)
+      path: batch                        # batch (fixed-step RK4, twbr_cli.sim.batch) | single (per case)
       t_end: 10                          # override the case's integration.t_end [s]
       dt: 0.001                          # open-loop batch RK4 step [s] (closed loop: the control period)
       substeps: 1                        # closed-loop batch: RK4 steps per control period

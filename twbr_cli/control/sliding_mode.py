@@ -11,7 +11,7 @@ Three sliding-mode subcontrollers act on the control-affine form of eq. (30),
     \ddot\theta = \Lambda_\theta \dot\theta u + \Psi_\theta \dot\gamma\dot\theta + X_\theta \tau_w,
 
 with ``tau_v = tau1 + tau2`` and ``tau_w = tau1 - tau2`` [N m]. Every coefficient comes from
-the *controller's own* model and parameters through :func:`twbr_cli.models.control_affine_terms`
+the *controller's own* model and parameters through :func:`twbr_cli.dynamics.models.control_affine_terms`
 (probed from the equations, never copied from Appendix 2): a controller built on the
 conventional model (CM) gets ``Lambda_theta = 0`` because its model lacks the modified term;
 its parameters may differ from the plant's. Note ``X_theta = -l / (r_w J(gamma)) < 0``, not

@@ -73,7 +73,7 @@ def wheel_contact_forces(
     Parameters
     ----------
     state : ndarray, shape (7,) or (7, N)
-        State(s), component first (:mod:`twbr_cli.state`).
+        State(s), component first (:mod:`twbr_cli.dynamics.state`).
     p : RobotParams
     tau1, tau2 : float or ndarray
         Motor torques [N m] (as in :func:`forcing`).

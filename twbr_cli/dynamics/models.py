@@ -6,7 +6,7 @@ Both models share one canonical form (as in sympy.physics.mechanics / PyDy),
 
 with coordinates ``q = (x, y, theta, gamma)``, speeds ``v = (u, theta_dot, gamma_dot)``
 and kinematics ``xdot = u cos(theta)``, ``ydot = u sin(theta)``. The state layout and its
-sign conventions are in :mod:`twbr_cli.state`: ``theta`` counter-clockwise from above,
+sign conventions are in :mod:`twbr_cli.dynamics.state`: ``theta`` counter-clockwise from above,
 ``gamma`` the tilt from the *upward* vertical, positive forward; wheel 1 is the left
 wheel (at ``+l`` along the axle), ``r_w phi1dot = u - l thetadot``,
 ``r_w phi2dot = u + l thetadot`` (paper eq. 8). Motor torque ``tau_i`` [N m] acts on

@@ -1,14 +1,14 @@
 """The closed-loop report (paper Sect. 3.4, Figs. 7-10): figures and HTML.
 
-Figures use matplotlib's object API (:func:`twbr_cli.figures.embed` inlines them as PNG);
+Figures use matplotlib's object API (:func:`twbr_cli.report.figures.embed` inlines them as PNG);
 the page is ``templates/closed_loop.html`` rendered with autoescape on. Colours follow the
 *controller's* model (every plant in the paper's study is MM): the MM-based controller in
 MM's colour, the CM-based one in CM's; a second case with the same controller model (e.g.
 with a boundary layer) gets a dashed line.
 
-What a case result must provide (duck-typed, as :class:`twbr_cli.runner.CaseResult` does):
+What a case result must provide (duck-typed, as :class:`twbr_cli.run.scenario.CaseResult` does):
 ``case_id``, ``case.controller`` (a :class:`twbr_cli.control.ControllerConfig`),
-``trajectory`` (a closed-loop :class:`twbr_cli.simulate.Trajectory`), ``metrics``, ``checks``,
+``trajectory`` (a closed-loop :class:`twbr_cli.sim.open_loop.Trajectory`), ``metrics``, ``checks``,
 ``passed`` and ``seconds``.
 """
 

@@ -10,7 +10,7 @@ from .common import ENV, generated, stylesheet, versions
 
 
 def render_index(entries: list[IndexEntry], ledger: dict[str, Any] | None = None) -> str:
-    """``reports/index.html``: the paper ledger (:func:`twbr_cli.ledger.ledger`, if given) and one
+    """``reports/index.html``: the paper ledger (:func:`twbr_cli.analysis.ledger.ledger`, if given) and one
     line per report with its pass/fail state."""
     return ENV.get_template("index.html").render(
         entries=entries,

@@ -1,6 +1,6 @@
 r"""Batch simulation: many cases stepped at once with fixed-step RK4.
 
-The single-case paths (:func:`twbr_cli.simulate.simulate_open_loop`, and
+The single-case paths (:func:`twbr_cli.sim.open_loop.simulate_open_loop`, and
 ``control.simulate_closed_loop``) integrate one case with ``solve_ivp`` to tight tolerances.
 A sweep needs thousands of cases, so this module steps a whole batch with the classical
 fourth-order Runge-Kutta method at a fixed step ``h``:
@@ -15,15 +15,15 @@ Two backends compute the same thing:
 
 ``"numpy"``
     The batch is an array dimension (states ``(7, N)``, parameters ``(N,)``) and every
-    evaluation calls :func:`twbr_cli.models.rhs` and ``control.control_step`` themselves:
+    evaluation calls :func:`twbr_cli.dynamics.models.rhs` and ``control.control_step`` themselves:
     no second copy of the physics. It handles every controller option.
 ``"numba"``
     One compiled loop per case over the whole time span, the state held in registers.
     Its right-hand side (:func:`_deriv`) and controller are a second transcription of
-    :mod:`twbr_cli.models` and :mod:`twbr_cli.control`; ``tests/test_batch.py`` holds them to
+    :mod:`twbr_cli.dynamics.models` and :mod:`twbr_cli.control.sliding_mode`; ``tests/test_batch.py`` holds them to
     those modules at random states to ``1e-12`` and holds the two backends to each other,
     so no unchecked physics enters. The control-affine coefficients are probed from the
-    compiled model exactly as :func:`twbr_cli.models.control_affine_terms` probes the numpy
+    compiled model exactly as :func:`twbr_cli.dynamics.models.control_affine_terms` probes the numpy
     one.
 
 ``"auto"`` picks numba: measured on this project's 2-core machine (``benchmarks/run.py``)
@@ -121,7 +121,7 @@ def n_samples(t_end: float, dt: float) -> int:
 
 
 def pack_params(p: RobotParams, n: int) -> np.ndarray:
-    """Parameters as an array ``(11, n)`` in :data:`~twbr_cli.params.PARAM_KEYS` order."""
+    """Parameters as an array ``(11, n)`` in :data:`~twbr_cli.dynamics.params.PARAM_KEYS` order."""
     return np.array([np.broadcast_to(np.asarray(getattr(p, k), float), (n,)) for k in PARAM_KEYS])
 
 

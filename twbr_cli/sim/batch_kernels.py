@@ -1,6 +1,6 @@
-r"""Compiled (numba) kernels of :mod:`twbr_cli.batch`.
+r"""Compiled (numba) kernels of :mod:`twbr_cli.sim.batch`.
 
-A second transcription of :func:`twbr_cli.models.rhs` (and, for the closed loop, of
+A second transcription of :func:`twbr_cli.dynamics.models.rhs` (and, for the closed loop, of
 ``control.control_step``), written for speed: one case at a time, the state in scalars,
 ``sin(2 gamma)`` as ``2 sin cos``. ``tests/test_batch.py`` holds every function here to the
 numpy originals at random states to ``1e-12``; change one side and that test fails.

@@ -54,8 +54,8 @@ def scalar_rhs(
 ) -> Callable[[float, np.ndarray], np.ndarray]:
     """``models.rhs`` for one state and scalar parameters, with ``math`` instead of numpy.
 
-    The same equations as :func:`twbr_cli.models.forcing` and
-    :func:`twbr_cli.models.speed_derivatives`, term by term, with every parameter
+    The same equations as :func:`twbr_cli.dynamics.models.forcing` and
+    :func:`twbr_cli.dynamics.models.speed_derivatives`, term by term, with every parameter
     combination computed once: a ``solve_ivp`` call evaluates the right-hand side ~10^5
     times, and numpy's per-call overhead on 7-element arrays dominates it.
     ``tests/test_models.py::test_scalar_rhs_equals_models_rhs`` holds it to ``models.rhs``.
@@ -106,7 +106,7 @@ def simulate_open_loop(
         ``"modified"`` or ``"conventional"``.
     params : RobotParams
     x0 : array, shape (7,)
-        Initial state in the layout of :mod:`twbr_cli.state`.
+        Initial state in the layout of :mod:`twbr_cli.dynamics.state`.
     settings : IntegrationSettings
     tau : (float, float)
         Constant motor torques ``(tau1, tau2)`` [N m]; zero for the paper's free response.

@@ -70,7 +70,7 @@ class IntegrationSettings:
 class Trajectory:
     """A simulated response: sample times, states, and (closed loop) inputs.
 
-    ``states`` is ``(7, n)``, component first (see :mod:`twbr_cli.state`); energies are
+    ``states`` is ``(7, n)``, component first (see :mod:`twbr_cli.dynamics.state`); energies are
     computed on demand from the same mass matrix as the equations.
     """
 
