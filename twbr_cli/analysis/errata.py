@@ -8,7 +8,8 @@ and names the test that shows it. ``status`` is one of:
 - ``"unexplained"``: the paper's number is not reproduced and no cause is confirmed.
 
 ``docs/paper-notes.md`` is generated from :data:`ERRATA` by :func:`render_markdown`
-(``python -m twbr_cli.analysis.errata > docs/paper-notes.md`` rewrites it; ``tests/test_derive.py`` checks it is in sync).
+(``python -m twbr_cli.analysis.errata > docs/paper-notes.md`` rewrites it;
+``tests/test_derive.py`` checks it is in sync).
 The ``test`` field names pytest node ids, separated by ``"; "``.
 """
 
@@ -234,7 +235,8 @@ def render_markdown(errata: tuple[Erratum, ...] = ERRATA) -> str:
     lines = [
         "# Paper notes: the errata ledger",
         "",
-        "<!-- Generated from twbr_cli/analysis/errata.py by `python -m twbr_cli.analysis.errata > docs/paper-notes.md`; do not edit by hand. -->",
+        "<!-- Generated from twbr_cli/analysis/errata.py by "
+        "`python -m twbr_cli.analysis.errata > docs/paper-notes.md`; do not edit by hand. -->",
         "",
         "Each entry is a place where Ghaffari, Shariati & Shamekhi's printed equations, appendix formulas or",
         "reported numbers disagree with twbr's own derivation (`twbr_cli/derive/`: Kane's and Lagrange's",

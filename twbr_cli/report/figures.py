@@ -163,7 +163,8 @@ def contact_figure(results: Sequence, t_max: float | None = None) -> Figure:
     """Normal forces ``N1`` (wheel 1, left) and ``N2`` (wheel 2, right) against time, one panel a case.
 
     Each result needs ``case_id``, ``model``, ``t``, ``contact_forces``
-    (:class:`twbr_cli.dynamics.models.ContactForces`) and ``contact`` (:func:`twbr_cli.sim.metrics.contact_summary`).
+    (:class:`twbr_cli.dynamics.contact.ContactForces`) and ``contact``
+    (:func:`twbr_cli.sim.metrics.contact_summary`).
     Below the zero line the ground would have to pull: a vertical line marks the first lift.
     ``t_max`` limits the time axis (the whole run by default).
     """

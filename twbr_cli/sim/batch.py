@@ -20,7 +20,8 @@ Two backends compute the same thing:
 ``"numba"``
     One compiled loop per case over the whole time span, the state held in registers.
     Its right-hand side (:func:`_deriv`) and controller are a second transcription of
-    :mod:`twbr_cli.dynamics.models` and :mod:`twbr_cli.control.sliding_mode`; ``tests/test_batch.py`` holds them to
+    :mod:`twbr_cli.dynamics.models` and :mod:`twbr_cli.control.sliding_mode`; ``tests/test_batch.py``
+    holds them to
     those modules at random states to ``1e-12`` and holds the two backends to each other,
     so no unchecked physics enters. The control-affine coefficients are probed from the
     compiled model exactly as :func:`twbr_cli.dynamics.models.control_affine_terms` probes the numpy
