@@ -14,7 +14,6 @@ What a case result must provide (duck-typed, as :class:`twbr_cli.run.scenario.Ca
 
 from __future__ import annotations
 
-import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -293,10 +292,8 @@ def render_closed_loop(
     ``paper_rows`` (the open-loop energy comparison) is accepted for the common renderer
     signature of :data:`twbr_cli.report.RENDERERS` and not used: Sect. 3.4 prints no numbers.
     """
-    start = time.perf_counter()
     cases = list(result.cases)
     drawn = {key: figures.embed(make(cases), fig_format) for key, make in FIGURES.items()}
-    result.seconds["figures"] = time.perf_counter() - start
     s = result.scenario
     base = s.params
     param_rows = []

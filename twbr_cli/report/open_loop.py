@@ -5,7 +5,6 @@ inlined, so the page opens from disk with no network.
 
 from __future__ import annotations
 
-import time
 from typing import Any
 
 from ..analysis import errata
@@ -46,7 +45,6 @@ def render_open_loop(
     result: ScenarioResult, paper_rows: list[dict[str, Any]], fig_format: str = "png"
 ) -> str:
     """The open-loop report of one scenario, as a self-contained HTML string."""
-    start = time.perf_counter()
     drawn = {
         "fig4": figures.embed(figures.fig4_path(result.cases), fig_format),
         "fig5": figures.embed(figures.fig5_panels(result.cases), fig_format),
@@ -54,7 +52,6 @@ def render_open_loop(
         "contact": figures.embed(figures.contact_figure(result.cases), fig_format),
         "contact_zoom": figures.embed(figures.contact_figure(result.cases, t_max=CONTACT_ZOOM_S), fig_format),
     }
-    result.seconds["figures"] = time.perf_counter() - start
     s = result.scenario
     models_present = {c.model for c in result.cases}
     return ENV.get_template("open_loop.html").render(
