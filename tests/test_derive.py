@@ -8,6 +8,7 @@ without a cache file); the tests that redo both derivations from scratch are mar
 from __future__ import annotations
 
 import re
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -509,7 +510,8 @@ def test_cli_derive_bad_options() -> None:
 
 
 def test_cli_derive_without_sympy(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(derive, "sm", None)
+    # derive imports sympy on first use (twbr_cli/derive/_sympy.py): hide it from the import system
+    monkeypatch.setitem(sys.modules, "sympy", None)
     derive.symbols.cache_clear()
     try:
         result = runner.invoke(app, ["derive", "--check"])
