@@ -8,6 +8,7 @@ without a cache file); the tests that redo both derivations from scratch are mar
 from __future__ import annotations
 
 import re
+import subprocess
 import sys
 from pathlib import Path
 
@@ -520,6 +521,12 @@ def test_cli_derive_without_sympy(monkeypatch: pytest.MonkeyPatch) -> None:
         derive.symbols.cache_clear()
     lines = result.output.strip().splitlines()
     assert result.exit_code == 1 and len(lines) == 1 and "twbr[derive]" in lines[0]
+
+
+def test_import_does_not_import_sympy() -> None:
+    """``import twbr_cli.derive`` leaves sympy unimported (~0.35 s) until a derivation runs."""
+    code = "import sys, twbr_cli.derive as d; assert 'sympy' not in sys.modules; d.symbols(); assert 'sympy' in sys.modules"
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
 
 
 def test_cache_round_trip_and_key(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
