@@ -93,6 +93,12 @@ class Problems:
         if text not in self.lines:
             self.lines.append(text)
 
+    def extend(self, lines: list[str]) -> None:
+        """Add lines already in the ``FILE:LINE: key.path: message`` form (another file's)."""
+        for text in lines:
+            if text not in self.lines:
+                self.lines.append(text)
+
     def raise_if_any(self) -> None:
         if self.lines:
             raise InputError(self.lines)
@@ -220,6 +226,27 @@ def read_string(node: Node, problems: Problems, pattern: re.Pattern[str] | None 
         problems.add(node, node.path, f"must be one of {', '.join(choices)}, got {node.value!r}")
         return None
     return node.value
+
+
+def read_int(node: Node, problems: Problems, minimum: int = 1) -> int | None:
+    """A whole number (not a boolean, not a float) of at least ``minimum``."""
+    value = node.value
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        what = "a positive whole number" if minimum == 1 else f"a whole number >= {minimum}"
+        problems.add(node, node.path, f"must be {what}, got {describe(value)}")
+        return None
+    return value
+
+
+def read_list(node: Node, problems: Problems, length: int | None = None,
+              what: str = "a non-empty list") -> list[Node] | None:
+    """The node's items if it is a non-empty list (of ``length`` items, if given)."""
+    items = node.value
+    if not isinstance(items, list) or not items or (length is not None and len(items) != length):
+        got = f"a list of {len(items)} items" if isinstance(items, list) else describe(items)
+        problems.add(node, node.path, f"must be {what}, got {got}")
+        return None
+    return items
 
 
 def read_bool(node: Node, problems: Problems) -> bool | None:
