@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import re
 import textwrap
 from pathlib import Path
 
@@ -161,41 +162,76 @@ def test_random_samples_are_seeded_and_relative(folder: Path) -> None:
     assert len(rows) == 40 and res.n_passed == 40  # MM conserves energy for every parameter set
 
 
+BAD_BASE = BASE.replace("params: {base: eq14}", "params: {base: eq14, m_ch: -1, h: 0}")
+
+
 @pytest.mark.parametrize(
-    ("text", "message"),
+    ("text", "messages"),
     [
-        (GRID.replace("case: MM", "case: XX"), "line 3: case: no case 'XX'"),
+        (GRID.replace("case: MM", "case: XX"), ["bad.yaml:3: case: no case 'XX' in {folder}/base.yaml"]),
         (GRID.replace("initial_state.gamma:", "initial_state.gama:"),
-         "line 6: grid.initial_state.gama: unknown state"),
-        (GRID.replace("num: 5", "num: -5"), "line 6: grid.initial_state.gamma.num: expected an integer >= 1"),
-        (GRID.replace("path: batch", "path: fast"), "line 4: simulation.path: expected one of batch, single"),
+         ["bad.yaml:6: grid.initial_state.gama: unknown state 'gama'"]),
+        (GRID.replace("num: 5", "num: -5"),
+         ["bad.yaml:6: grid.initial_state.gamma.num: must be a positive whole number, got int (-5)"]),
+        (GRID.replace("path: batch", "path: fast"),
+         ["bad.yaml:4: simulation.path: must be one of batch, single, got 'fast'"]),
         (GRID.replace("model: [modified, conventional]", "model: [modified, bogus]"),
-         "line 7: grid.model.1: unknown model 'bogus'"),
+         ["bad.yaml:7: grid.model[1]: unknown model 'bogus'"]),
         (GRID.replace("y: model", "y: params.h"),
-         "line 10: report.heatmaps.0.y: 'params.h' is not a varied column"),
-        (GRID + "extra: 1\n", "line 13: extra: unknown key"),
+         ["bad.yaml:10: report.heatmaps[0].y: 'params.h' is not a varied column"]),
+        (GRID + "extra: 1\n", ["bad.yaml:13: extra: unknown key"]),
         (GRID.replace("  model: [modified, conventional]\n", "  controller.gains.k1: [1, 2]\n"),
-         "line 7: grid.controller.gains.k1: the base case is open loop"),
+         ["bad.yaml:7: grid.controller.gains.k1: the base case is open loop"]),
         (GRID.replace("base: base.yaml", "base: nothere.yaml"),
-         "line 2: base: the base scenario does not load"),
+         ["bad.yaml:2: base: the base scenario nothere.yaml does not load (1 problem, below)",
+          "{folder}/nothere.yaml: no such file"]),
         (GRID.replace("model: [modified, conventional]", "integration.rtol: [1.0e-6]"),
-         "line 4: simulation.path: integration.rtol varies only with path: single"),
-        ("name: [1\n", "not valid YAML"),
+         ["bad.yaml:4: simulation.path: integration.rtol varies only with path: single"]),
+        ("name: [1\n", ["bad.yaml:2: not valid YAML"]),
         (GRID.replace("metric: energy_max_rel_drift, below", "metric: energy_drift, below"),
-         "line 8: success: unknown metric 'energy_drift'"),
+         ["bad.yaml:8: success.metric: unknown metric 'energy_drift'"]),
         (GRID.replace("value: energy_max_rel_drift}", "value: nope}"),
-         "line 10: report.heatmaps.0.value: unknown"),
+         ["bad.yaml:10: report.heatmaps[0].value: unknown metric 'nope'"]),
         (GRID.replace("dt: 0.001", "dt: 0.003"),
-         "line 2: base: the base case's integration.t_end = 0.5 s is not a whole number of steps"),
+         ["bad.yaml:2: base: the base case's integration.t_end = 0.5 s is not a whole number of steps"]),
+        # duplicate keys are refused, not silently overwritten
+        (GRID.replace("case: MM", "case: MM\ncase: MM"), ["bad.yaml:4: case: duplicate key"]),
+        # every problem of the base scenario, each on its own line, after the sweep key that named it
+        (GRID.replace("base: base.yaml", "base: bad-base.yaml"),
+         ["bad.yaml:2: base: the base scenario bad-base.yaml does not load (2 problems, below)",
+          "{folder}/bad-base.yaml:2: params.m_ch: must be positive, got -1",
+          "{folder}/bad-base.yaml:2: params.h: must be positive, got 0"]),
+        (GRID.replace("base: base.yaml", "base: sub"),
+         ["bad.yaml:2: base: the base scenario sub does not load (1 problem, below)",
+          "{folder}/sub: is a folder, not a scenario file"]),
+        (RANDOM.replace("seed: 11", "seed: -1").replace("uniform: [0, 2]", "uniform: [2, 0]"),
+         ["bad.yaml:6: random.seed: must be a whole number >= 0, got int (-1)",
+          "bad.yaml:9: random.vary.initial_state.u.uniform: low must not exceed high"]),
     ],
 )
-def test_bad_sweep_files_exit_2_and_write_nothing(folder: Path, text: str, message: str) -> None:
+def test_bad_sweep_files_exit_2_and_write_nothing(folder: Path, text: str, messages: list[str]) -> None:
+    """Every problem is one line ``FILE:LINE: key.path: message`` and all of them are shown."""
+    write(folder, "bad-base.yaml", BAD_BASE)
+    (folder / "sub").mkdir()
     spec = write(folder, "bad.yaml", text)
     out = folder / "out"
     result = CliRunner().invoke(app, ["sweep", str(spec), "--out", str(out)])
     assert result.exit_code == 2, result.output
-    assert message in result.output
+    lines = [line.removeprefix("error: ") for line in result.output.splitlines()]
+    expected = [m.format(folder=folder) if m.startswith("{") else f"{folder}/{m.format(folder=folder)}"
+                for m in messages]
+    for message in expected:
+        assert any(line.startswith(message) for line in lines), result.output
+    assert all(re.match(rf"{re.escape(str(folder))}/\S+?(:\d+)?: ", line) for line in lines), result.output
     assert not out.exists() or not any(out.iterdir())
+
+
+def test_a_folder_as_the_sweep_file_is_one_line(folder: Path) -> None:
+    result = CliRunner().invoke(app, ["sweep", str(folder), "--out", str(folder / "out")])
+    assert result.exit_code == 2
+    assert result.output.strip() == f"error: {folder}: is a folder, not a sweep file"
+    with pytest.raises(InputError, match="no such file"):
+        config_sweep.load_sweep(folder / "missing.yaml")
 
 
 def test_cli_runs_a_sweep(folder: Path) -> None:
@@ -290,9 +326,8 @@ def test_shipped_closed_loop_sweeps_load(name: str) -> None:
 def test_closed_loop_periods_are_checked(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(config_sweep, "_load_base", lambda path, case: (_closed_loop_base(), "closed"))
     text = CLOSED.replace("controller.rate_hz: [500, 1000]", "controller.rate_hz: [300.5, 1000]")
-    with pytest.raises(InputError, match="line 4: simulation.t_end: t_end = 1 s is not a whole number of "
-                                         "control "
-                                         "periods at 300.5 Hz"):
+    with pytest.raises(InputError, match="cl.yaml:4: simulation.t_end: t_end = 1 s is not a whole number of "
+                                         "control periods at 300.5 Hz"):
         config_sweep.load_sweep(write(folder, "cl.yaml", text))
 
 

@@ -1,6 +1,7 @@
 """Parameter sweeps: one base case, many variations, a CSV row per sample and an HTML map.
 
-Sweep file format (YAML; every key is checked, one line per problem with the file line)::
+Sweep file format (YAML; every key is checked, one line per problem, ``FILE:LINE: key.path: message``;
+the key tables are in ``docs/formats.md``, generated from :data:`SWEEP_SECTIONS`)::
 
     name: sweep-roa                      # [A-Za-z0-9_.-]+, names the output folder
     title: ...                           # optional
@@ -66,22 +67,132 @@ from ..dynamics.state import STATE_LABELS, Idx
 from ..errors import InputError
 from ..kinds import kind_of
 from ..records import Case, Simulation, SweepSpec
+from ..schema.located import (
+    Node,
+    Problems,
+    compose,
+    read_bool,
+    read_file,
+    read_int,
+    read_list,
+    read_mapping,
+    read_number,
+    read_string,
+)
+from ..schema.reference import Key, Section, names, required_names
 from ..sim import batch
 from ..sim.settings import IntegrationSettings
-from .sampling import _compose, _draw, _int, _mapping, _num, _parse_dist, _parse_values, _Problems
+from .sampling import DISTRIBUTION_TABLE, LOG_KEYS_TABLE, RANGE_KEYS_TABLE, _draw, _parse_dist, _parse_values
 from .scenario import load_scenario
 
 NAME_RE = re.compile(r"^[A-Za-z0-9_.-]+$")
 
 SETTING_KEYS = tuple(f.name for f in dataclasses.fields(IntegrationSettings))
 
-TOP_KEYS = (
-    "name", "title", "description", "base", "case", "simulation", "grid", "random", "success", "report",
+PATHS = ("batch", "single")
+
+_SIM = Simulation()
+
+TOP_TABLE: tuple[Key, ...] = (
+    Key("name", "name", doc="`[A-Za-z0-9_.-]+`; names the output folder `DIR/<name>/`", required=True),
+    Key("title", "string", "the name", "one line, the report's heading"),
+    Key("description", "string", doc="shown in the report"),
+    Key("base", "file name", doc="the base scenario file, relative to the sweep file", required=True),
+    Key("case", "case id", doc="the id of one case of the base scenario", required=True),
+    Key("simulation", "mapping", doc="how the samples are run (below)"),
+    Key("grid", "mapping", doc="varied key -> axis: a Cartesian product in key order (give grid or random)"),
+    Key("random", "mapping", doc="seeded random samples (give grid or random)"),
+    Key("success", "metric name or mapping", "balanced",
+        doc="a boolean metric, or `{metric: NAME, below: VALUE}`; sets the `passed` column"),
+    Key("report", "mapping", doc="the figures of `index.html` (below)"),
 )
 
-SIMULATION_KEYS = ("path", "t_end", "dt", "substeps", "backend", "chunk_size")
+SIMULATION_TABLE: tuple[Key, ...] = (
+    Key("path", "string", _SIM.path, "batch: fixed-step RK4 over many cases at once; single: each case "
+        "by its own runner (needed to vary integration.*)", choices=PATHS),
+    Key("t_end", "number", "the case's integration.t_end", "span of every sample", unit="s"),
+    Key("dt", "number", f"{_SIM.dt:g}", "open-loop batch RK4 step (closed loop: the control period)",
+        unit="s"),
+    Key("substeps", "whole number >= 1", str(_SIM.substeps),
+        "closed-loop batch: RK4 steps per control period"),
+    Key("backend", "string", _SIM.backend, "batch backend", choices=batch.BACKENDS),
+    Key("chunk_size", "whole number >= 1", str(_SIM.chunk_size),
+        "cases per work unit and per resumable chunk"),
+)
 
-PATHS = ("batch", "single")
+RANDOM_TABLE: tuple[Key, ...] = (
+    Key("seed", "whole number >= 0", doc="seed of numpy's default_rng; the same file gives the same samples",
+        required=True),
+    Key("samples", "whole number >= 1", doc="number of samples", required=True),
+    Key("vary", "mapping", doc="varied key -> distribution, or `{relative: DIST}` (base value * (1 + draw)); "
+        "drawn in key order"),
+    Key("relative_errors", "mapping", doc="one error size per sample, every listed key off by it (below)"),
+)
+
+RELATIVE_ERRORS_TABLE: tuple[Key, ...] = (
+    Key("size", "distribution", doc="the error size of each sample (column `error_size`)", required=True),
+    Key("keys", "list of keys", doc="each becomes base * (1 + size * U(-1, 1)) (columns `rel.<key>`)",
+        required=True),
+)
+
+SUCCESS_TABLE: tuple[Key, ...] = (
+    Key("metric", "metric name", doc="a metric column of the sweep", required=True),
+    Key("below", "number", doc="passed when metric < below; without it the metric must be boolean"),
+)
+
+#: What a figure entry of each ``report:`` list takes (a column is a varied key, ``rel.<key>``,
+#: ``error_size``; a metric is one of the sweep's metric columns or ``passed``).
+REPORT_TABLES: dict[str, tuple[Key, ...]] = {
+    "heatmaps": (
+        Key("x", "column", doc="varied column on the horizontal axis", required=True),
+        Key("y", "column", doc="varied column on the vertical axis", required=True),
+        Key("value", "metric or column", doc="coloured value (binned cells show the median)", required=True),
+        Key("bins", "whole number >= 1", "grid: every value; random: 25", "bins per axis"),
+    ),
+    "success": (
+        Key("x", "column", doc="success rate against this column", required=True),
+        Key("bins", "whole number >= 1", "10", "bins along x"),
+    ),
+    "curves": (
+        Key("x", "column", doc="horizontal axis", required=True),
+        Key("y", "metric or column", doc="vertical axis", required=True),
+        Key("group", "column", doc="one line per value of this column"),
+        Key("logx", "boolean", "false", "logarithmic x axis"),
+        Key("logy", "boolean", "false", "logarithmic y axis"),
+    ),
+    "scatter": (
+        Key("x", "column", doc="horizontal axis", required=True),
+        Key("y", "metric or column", doc="vertical axis", required=True),
+        Key("logy", "boolean", "false", "logarithmic y axis"),
+    ),
+}
+
+REPORT_TABLE: tuple[Key, ...] = tuple(
+    Key(section, "list of mappings", doc=f"`{section}` figures (keys below)") for section in REPORT_TABLES)
+
+TOP_KEYS = names(TOP_TABLE)
+SIMULATION_KEYS = names(SIMULATION_TABLE)
+RANDOM_KEYS = names(RANDOM_TABLE)
+RELATIVE_ERRORS_KEYS = names(RELATIVE_ERRORS_TABLE)
+SUCCESS_KEYS = names(SUCCESS_TABLE)
+REPORT_KEYS = names(REPORT_TABLE)
+
+#: The sweep file's sections, as ``docs/formats.md`` lists them.
+SWEEP_SECTIONS: tuple[Section, ...] = (
+    Section("Top level", "", TOP_TABLE),
+    Section("simulation", "simulation", SIMULATION_TABLE),
+    Section("grid axis: a range", "grid.<key>", RANGE_KEYS_TABLE,
+            "An axis is a list of values (`[-1, 0, 1]`; for `model` and `controller.model` model names, "
+            "for `integration.method` method names), a linear range or a log range."),
+    Section("grid axis: a log range", "grid.<key>", LOG_KEYS_TABLE),
+    Section("random", "random", RANDOM_TABLE),
+    Section("distribution", "random.vary.<key>", DISTRIBUTION_TABLE,
+            "Exactly one key; `{relative: DIST}` draws a relative change of the base value instead."),
+    Section("random.relative_errors", "random.relative_errors", RELATIVE_ERRORS_TABLE),
+    Section("success (as a mapping)", "success", SUCCESS_TABLE),
+    Section("report", "report", REPORT_TABLE),
+    *(Section(f"report.{name} entries", f"report.{name}[i]", keys) for name, keys in REPORT_TABLES.items()),
+)
 
 #: Keys a batch holds as one value (run_chunk splits a chunk into sub-batches by them).
 SCALAR_PER_BATCH = ("controller.model", "controller.rate_hz")
@@ -130,221 +241,293 @@ def base_value(key: str, base: Case) -> Any:
     return kind_of(base).sweep_base_value(key, base)
 
 
-def _check_periods(
-    base: Case, sim: Simulation, samples: dict[str, np.ndarray], problems: _Problems
-) -> None:
-    """The span (and output interval) must be whole numbers of the step / control period."""
-    t_end = sim.t_end if sim.t_end is not None else base.settings.t_end
-    where = "simulation.t_end" if sim.t_end is not None else "base"
-    what = "t_end" if sim.t_end is not None else "the base case's integration.t_end"
-    for path, message in kind_of(base).sweep_period_problems(base, sim.path, t_end, sim.dt, samples):
-        problems.add(path or where, message.replace("{what}", what))
-
-
 def metric_names(base: Case, path: str) -> tuple[str, ...]:
     """The metric columns a sweep of this case and path writes (besides inputs and ``passed``)."""
     finals = tuple(f"final_{s}" for s in STATE_LABELS) + ("failed",)
     return kind_of(base).sweep_metric_names(path) + finals
 
 
-def parse_sweep(text: str, source: str, folder: Path) -> SweepSpec:
-    """Validate a sweep file's text and draw its samples; raise :class:`InputError` on any problem."""
-    data, lines = _compose(text, source)
-    problems = _Problems(lines)
-    top = _mapping(data, "", problems, TOP_KEYS)
-    if not top:
-        raise InputError(problems.items or ["empty sweep file"], source)
-    for k in ("name", "base", "case"):
-        if k not in top:
-            problems.add(k, "missing")
-    name = top.get("name")
-    if name is not None and not (isinstance(name, str) and NAME_RE.match(name)):
-        problems.add("name", "expected a name of letters, digits, '_', '.', '-'")
-    for k in ("title", "description"):
-        if k in top and not isinstance(top[k], str):
-            problems.add(k, "expected a string")
-    base = None
-    base_text = ""
-    base_path = folder / str(top.get("base", ""))
-    case_id = str(top.get("case", ""))
-    if "base" in top and "case" in top:
-        if not isinstance(top["base"], str):
-            problems.add("base", "expected a scenario file name")
-        else:
-            try:
-                base, base_text = _load_base(base_path, case_id)
-            except InputError as err:
-                problems.add("base", f"the base scenario does not load: {err.problems[0]}")
-            except KeyError as err:
-                problems.add("case", err.args[0])
+def _any_keys(node: Node) -> tuple[str, ...]:
+    """Every key of a mapping whose keys are free (varied keys, checked one by one)."""
+    return tuple(node.value) if isinstance(node.value, dict) else ()
 
-    sim_raw = _mapping(top.get("simulation", {}), "simulation", problems, SIMULATION_KEYS)
+
+def _load_base_into(top: dict[str, Node], folder: Path, problems: Problems) -> tuple[Case | None, str, Path]:
+    """The base case named by ``base:`` and ``case:``; the base scenario's problems, if any, are
+    added as its own lines after one line naming the sweep key that pointed there."""
+    base_file = read_string(top["base"], problems) if "base" in top else None
+    case_id = read_string(top["case"], problems, pattern=NAME_RE) if "case" in top else None
+    base_path = folder / (base_file or "")
+    if base_file is None or case_id is None:
+        return None, "", base_path
+    try:
+        base, base_text = _load_base(base_path, case_id)
+    except InputError as err:
+        lines = str(err).splitlines()
+        count = f"{len(lines)} problem{'s' if len(lines) != 1 else ''}"
+        problems.add(top["base"], "base", f"the base scenario {base_file} does not load ({count}, below)")
+        problems.extend(lines)
+        return None, "", base_path
+    except KeyError as err:
+        problems.add(top["case"], "case", err.args[0])
+        return None, "", base_path
+    return base, base_text, base_path
+
+
+def parse_sweep(text: str, source: str, folder: Path) -> SweepSpec:
+    """Validate a sweep file's text and draw its samples; raise :class:`InputError` listing every
+    problem, one ``FILE:LINE: key.path: message`` line each."""
+    root = compose(text, source)
+    problems = Problems(source)
+    top = read_mapping(root, problems, TOP_KEYS, required_names(TOP_TABLE))
+    if top is None:
+        problems.raise_if_any()
+    assert top is not None
+    name = read_string(top["name"], problems, pattern=NAME_RE) if "name" in top else None
+    title = read_string(top["title"], problems) if "title" in top else None
+    description = read_string(top["description"], problems) if "description" in top else None
+    base, base_text, base_path = _load_base_into(top, folder, problems)
+    case_id = top["case"].value if "case" in top else ""
+
+    sim_nodes: dict[str, Node] = {}
     sim_kw: dict[str, Any] = {}
-    if "path" in sim_raw:
-        if sim_raw["path"] not in PATHS:
-            problems.add("simulation.path", f"expected one of {', '.join(PATHS)}, got {sim_raw['path']!r}")
-        else:
-            sim_kw["path"] = sim_raw["path"]
-    if "backend" in sim_raw:
-        if sim_raw["backend"] not in batch.BACKENDS:
-            problems.add("simulation.backend", f"expected one of {', '.join(batch.BACKENDS)}")
-        else:
-            sim_kw["backend"] = sim_raw["backend"]
-    for k in ("t_end", "dt"):
-        if k in sim_raw:
-            sim_kw[k] = _num(sim_raw[k], f"simulation.{k}", problems, positive=True)
-    for k in ("substeps", "chunk_size"):
-        if k in sim_raw:
-            sim_kw[k] = _int(sim_raw[k], f"simulation.{k}", problems)
-    simulation = Simulation(**{k: v for k, v in sim_kw.items() if v is not None})
+    if "simulation" in top:
+        sim_nodes = read_mapping(top["simulation"], problems, SIMULATION_KEYS) or {}
+        for key, child in sim_nodes.items():
+            if key == "path":
+                value: Any = read_string(child, problems, choices=PATHS)
+            elif key == "backend":
+                value = read_string(child, problems, choices=batch.BACKENDS)
+            elif key in ("t_end", "dt"):
+                value = read_number(child, problems, positive=True)
+            elif key in ("substeps", "chunk_size"):
+                value = read_int(child, problems)
+            else:
+                continue
+            if value is not None:
+                sim_kw[key] = value
+    simulation = Simulation(**sim_kw)
 
     samples: dict[str, np.ndarray] = {}
     varied: list[str] = []
+    key_nodes: dict[str, Node] = {}  # varied key -> the node that varies it
+    columns: set[str] = set()  # the varied columns; left empty if a varied key is wrong (no cascade)
     grid_shape = None
     has_grid, has_random = "grid" in top, "random" in top
-    if has_grid == has_random:
-        problems.add("grid" if has_grid else "", "give exactly one of grid or random")
+    if has_grid and has_random:
+        problems.add(top["random"], "random", "give exactly one of grid or random, not both")
+    elif not has_grid and not has_random:
+        problems.add(root, "", "give exactly one of grid or random (neither is given)")
 
-    def key_ok(key: Any, path: str) -> bool:
-        if not isinstance(key, str):
-            problems.add(path, "a key must be a string")
-            return False
+    def key_ok(key: str, node: Node) -> bool:
         if base is None:
             return True
         why = check_key(key, base)
         if why:
-            problems.add(path, why)
+            problems.add(node, node.path, why)
         return why is None
 
     if has_grid:
-        grid = _mapping(top["grid"], "grid", problems)
+        grid = read_mapping(top["grid"], problems, _any_keys(top["grid"]))
+        if grid is not None and not grid:
+            problems.add(top["grid"], "grid", "must name at least one key to vary")
         axes: list[list[Any]] = []
-        for key, spec in grid.items():
-            if key_ok(key, f"grid.{key}"):
-                vals = _parse_values(key, spec, f"grid.{key}", problems)
+        for key, spec in (grid or {}).items():
+            if key_ok(key, spec):
+                vals = _parse_values(key, spec, problems)
                 if vals is not None:
                     axes.append(vals)
                     varied.append(key)
-        if axes and len(axes) == len(grid):
+                    key_nodes[key] = spec
+        if axes and grid is not None and len(axes) == len(grid):
+            columns.update(varied)
             grid_shape = tuple(len(a) for a in axes)
             combos = list(itertools.product(*axes))
             for j, key in enumerate(varied):
                 col = [c[j] for c in combos]
                 samples[key] = np.array(col, dtype=object if isinstance(col[0], str) else float)
     if has_random:
-        rnd = _mapping(top["random"], "random", problems, ("seed", "samples", "vary", "relative_errors"))
-        seed = _int(rnd.get("seed"), "random.seed", problems, minimum=0)
-        n = _int(rnd.get("samples"), "random.samples", problems)
-        if seed is not None and n is not None:
-            rng = np.random.default_rng(seed)
-            for key, spec in _mapping(rnd.get("vary", {}), "random.vary", problems).items():
-                path = f"random.vary.{key}"
-                if not key_ok(key, path):
-                    continue
-                if isinstance(spec, dict) and "relative" in spec:
-                    _mapping(spec, path, problems, ("relative",))
-                    dist = _parse_dist(spec["relative"], f"{path}.relative", problems)
-                    if dist is not None and base is not None:
-                        draw = _draw(rng, dist, n)
-                        samples[f"rel.{key}"] = draw
-                        samples[key] = float(base_value(key, base)) * (1.0 + draw)
-                        varied.append(key)
-                else:
-                    dist = _parse_dist(spec, path, problems)
-                    if dist is not None:
-                        samples[key] = _draw(rng, dist, n)
-                        varied.append(key)
-            if "relative_errors" in rnd:
-                rel = _mapping(rnd["relative_errors"], "random.relative_errors", problems, ("size", "keys"))
-                dist = _parse_dist(rel.get("size"), "random.relative_errors.size", problems)
-                keys = rel.get("keys")
-                if not (isinstance(keys, list) and keys):
-                    problems.add("random.relative_errors.keys", "expected a list of keys")
-                    keys = []
-                if dist is not None:
-                    size = _draw(rng, dist, n)
-                    samples["error_size"] = size
-                    for i, key in enumerate(keys):
-                        if key_ok(key, f"random.relative_errors.keys.{i}") and base is not None:
-                            draw = size * rng.uniform(-1.0, 1.0, n)
-                            samples[f"rel.{key}"] = draw
-                            samples[key] = float(base_value(key, base)) * (1.0 + draw)
-                            varied.append(key)
-            if not varied:
-                problems.add("random", "nothing to vary (give vary or relative_errors)")
+        _parse_random(top["random"], problems, base, key_ok, samples, varied, key_nodes, columns)
 
     success = ("balanced", None)
+    success_node: Node | None = None
     if "success" in top:
-        s = top["success"]
-        if isinstance(s, str):
-            success = (s, None)
+        s_node = top["success"]
+        if isinstance(s_node.value, str):
+            success, success_node = (s_node.value, None), s_node
         else:
-            sm = _mapping(s, "success", problems, ("metric", "below"))
-            thr = _num(sm.get("below"), "success.below", problems) if "below" in sm else None
-            if not isinstance(sm.get("metric"), str):
-                problems.add("success.metric", "expected a metric name")
-            else:
-                success = (sm["metric"], thr)
+            sm = read_mapping(s_node, problems, SUCCESS_KEYS, required_names(SUCCESS_TABLE))
+            if sm is not None:
+                threshold = read_number(sm["below"], problems) if "below" in sm else None
+                metric = read_string(sm["metric"], problems) if "metric" in sm else None
+                if metric is not None:
+                    success, success_node = (metric, threshold), sm["metric"]
 
-    report: dict[str, list[dict[str, Any]]] = {"heatmaps": [], "success": [], "curves": [], "scatter": []}
-    rep = _mapping(top.get("report", {}), "report", problems, tuple(report))
-    columns = set(samples)
-    needs = {"heatmaps": ("x", "y", "value"), "success": ("x",), "curves": ("x", "y"), "scatter": ("x", "y")}
-    optional = {"heatmaps": ("bins",), "success": ("bins",), "curves": ("group", "logx", "logy"),
-                "scatter": ("logy",)}
-    for section, entries in rep.items():
-        if not isinstance(entries, list):
-            problems.add(f"report.{section}", "expected a list")
+    report: dict[str, list[dict[str, Any]]] = {section: [] for section in REPORT_KEYS}
+    entry_nodes: dict[str, list[dict[str, Node]]] = {section: [] for section in REPORT_KEYS}
+    rep = read_mapping(top["report"], problems, REPORT_KEYS) if "report" in top else None
+    for section, entries in (rep or {}).items():
+        if section not in REPORT_TABLES:
             continue
-        for i, e in enumerate(entries):
-            path = f"report.{section}.{i}"
-            e = _mapping(e, path, problems, needs[section] + optional[section])
-            for k in needs[section]:
-                if k not in e:
-                    problems.add(f"{path}.{k}", "missing")
-            axes = ("x",) + (("y",) if section == "heatmaps" else ()) + (("group",) if "group" in e else ())
-            for k in axes:
-                if k in e and columns and e[k] not in columns:
+        if not isinstance(entries.value, list):
+            problems.add(entries, entries.path, "must be a list of figures, e.g. [{x: KEY, ...}]")
+            continue
+        table = REPORT_TABLES[section]
+        for item in entries.value:
+            e = read_mapping(item, problems, names(table), required_names(table))
+            if e is None:
+                continue
+            entry: dict[str, Any] = {}
+            for key, child in e.items():
+                if key == "bins":
+                    value = read_int(child, problems)
+                elif key in ("logx", "logy"):
+                    value = read_bool(child, problems)
+                elif key in names(table):
+                    value = read_string(child, problems)
+                else:
+                    continue
+                if value is not None:
+                    entry[key] = value
+            for key in ("x",) + (("y",) if section == "heatmaps" else ()) + ("group",):
+                if key in entry and columns and entry[key] not in columns:
                     known = ", ".join(sorted(columns))
-                    problems.add(f"{path}.{k}", f"{e[k]!r} is not a varied column ({known})")
-            if "bins" in e:
-                _int(e["bins"], f"{path}.bins", problems, minimum=1)
-            report[section].append(dict(e))
+                    problems.add(e[key], e[key].path, f"{entry[key]!r} is not a varied column ({known})")
+            report[section].append(entry)
+            entry_nodes[section].append(e)
 
     if base is not None:
         known = set(metric_names(base, simulation.path)) | {"passed"}
         if success[0] not in known:
-            problems.add("success", f"unknown metric {success[0]!r} (one of {', '.join(sorted(known))})")
+            one_of = ", ".join(sorted(known))
+            if success_node is None:
+                problems.add(None, "success",
+                             f"missing: the default metric 'balanced' is not one of {one_of}")
+            else:
+                problems.add(success_node, success_node.path,
+                             f"unknown metric {success[0]!r} (one of {one_of})")
         for section, key in (("heatmaps", "value"), ("curves", "y"), ("scatter", "y")):
-            for i, e in enumerate(report[section]):
-                if key in e and e[key] not in known and e[key] not in columns:
-                    problems.add(f"report.{section}.{i}.{key}", f"unknown metric {e[key]!r}")
-    if base is not None:
-        _check_periods(base, simulation, samples, problems)
+            for entry, e in zip(report[section], entry_nodes[section]):
+                if key in entry and entry[key] not in known and entry[key] not in columns:
+                    problems.add(e[key], e[key].path, f"unknown metric {entry[key]!r}")
+        _check_periods(base, simulation, samples, problems, top, sim_nodes, key_nodes)
     if simulation.path == "batch":
         for k in varied:
             if k.startswith("integration."):
-                problems.add("simulation.path", f"{k} varies only with path: single (the batch path steps at "
-                             "a fixed dt; set its span with simulation.t_end)")
+                why = "the batch path steps at a fixed dt; set its span with simulation.t_end"
+                if "path" in sim_nodes:
+                    problems.add(sim_nodes["path"], "simulation.path",
+                                 f"{k} varies only with path: single ({why})")
+                else:
+                    node = key_nodes[k]
+                    problems.add(node, node.path,
+                                 f"varies only with simulation.path: single (the default is batch: {why})")
                 break
-    if problems.items:
-        raise InputError(problems.items, source)
-    assert base is not None
+    problems.raise_if_any()
+    assert base is not None and name is not None
     return SweepSpec(
-        name=name, title=top.get("title", name), description=top.get("description", ""),
+        name=name, title=title or name, description=description or "",
         base_path=base_path, case_id=case_id, base=base, simulation=simulation, samples=samples,
         varied=tuple(varied), grid_shape=grid_shape, success=success, report=report,
         text=text, base_text=base_text, source=source,
     )
 
 
+def _parse_random(node: Node, problems: Problems, base: Case | None, key_ok: Any,
+                  samples: dict[str, np.ndarray], varied: list[str], key_nodes: dict[str, Node],
+                  columns: set[str]) -> None:
+    """The ``random:`` section: validate it all, then draw (seeded) in file order: each ``vary``
+    key, then the error size and each ``relative_errors`` key."""
+    rnd = read_mapping(node, problems, RANDOM_KEYS, required_names(RANDOM_TABLE))
+    if rnd is None:
+        return
+    seed = read_int(rnd["seed"], problems, minimum=0) if "seed" in rnd else None
+    n = read_int(rnd["samples"], problems) if "samples" in rnd else None
+    plan: list[tuple[str, tuple[str, float, float], bool]] = []  # key, distribution, relative
+    ok = True
+    given = 0
+    names_of: list[str] = []  # the columns this section makes
+    if "vary" in rnd:
+        vary = read_mapping(rnd["vary"], problems, _any_keys(rnd["vary"])) or {}
+        given += len(vary)
+        for key, spec in vary.items():
+            if not key_ok(key, spec):
+                ok = False
+                continue
+            relative = isinstance(spec.value, dict) and "relative" in spec.value
+            if relative:
+                read_mapping(spec, problems, ("relative",))
+                dist = _parse_dist(spec.value["relative"], problems)
+            else:
+                dist = _parse_dist(spec, problems)
+            if dist is None:
+                ok = False
+                continue
+            plan.append((key, dist, relative))
+            key_nodes.setdefault(key, spec)
+            varied.append(key)
+            names_of.extend((f"rel.{key}", key) if relative else (key,))
+    size = None
+    error_keys: list[str] = []
+    if "relative_errors" in rnd:
+        rel = read_mapping(rnd["relative_errors"], problems, RELATIVE_ERRORS_KEYS,
+                           required_names(RELATIVE_ERRORS_TABLE)) or {}
+        size = _parse_dist(rel["size"], problems) if "size" in rel else None
+        ok &= size is not None
+        items = read_list(rel["keys"], problems, what="a non-empty list of keys") if "keys" in rel else None
+        given += len(items or [])
+        for item in items or []:
+            key = read_string(item, problems)
+            if key is not None and key_ok(key, item):
+                error_keys.append(key)
+                key_nodes.setdefault(key, item)
+            else:
+                ok = False
+        names_of.append("error_size")
+        for key in error_keys:
+            varied.append(key)
+            names_of.extend((f"rel.{key}", key))
+    if ok:
+        columns.update(names_of)
+    if not given and ("vary" in rnd or "relative_errors" in rnd or not problems.lines):
+        problems.add(node, "random", "nothing to vary (give vary or relative_errors)")
+    if seed is None or n is None or base is None or not ok:
+        return
+    rng = np.random.default_rng(seed)
+    for key, dist, relative in plan:
+        draw = _draw(rng, dist, n)
+        if relative:
+            samples[f"rel.{key}"] = draw
+            samples[key] = float(base_value(key, base)) * (1.0 + draw)
+        else:
+            samples[key] = draw
+    if size is not None:
+        sizes = _draw(rng, size, n)
+        samples["error_size"] = sizes
+        for key in error_keys:
+            draw = sizes * rng.uniform(-1.0, 1.0, n)
+            samples[f"rel.{key}"] = draw
+            samples[key] = float(base_value(key, base)) * (1.0 + draw)
+
+
+def _check_periods(base: Case, sim: Simulation, samples: dict[str, np.ndarray], problems: Problems,
+                   top: dict[str, Node], sim_nodes: dict[str, Node], key_nodes: dict[str, Node]) -> None:
+    """The span (and output interval) must be whole numbers of the step / control period."""
+    explicit = sim.t_end is not None
+    t_end = sim.t_end if explicit else base.settings.t_end
+    what = "t_end" if explicit else "the base case's integration.t_end"
+    for path, message in kind_of(base).sweep_period_problems(base, sim.path, t_end, sim.dt, samples):
+        if path is None and explicit:
+            node, where = sim_nodes["t_end"], "simulation.t_end"
+        elif path in key_nodes:
+            node = key_nodes[path]
+            where = node.path
+        else:
+            node, where = top["base"], "base"
+        problems.add(node, where, message.replace("{what}", what))
+
+
 def load_sweep(path: Path | str) -> SweepSpec:
-    """Read, validate and sample a sweep file."""
+    """Read, validate and sample a sweep file (a missing file or a folder is one clear line)."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise InputError(f"{path}: cannot read: {err}") from None
-    return parse_sweep(text, str(path), path.parent)
+    return parse_sweep(read_file(path, "sweep file"), str(path), path.parent)
