@@ -50,10 +50,17 @@ def _cell(text: str) -> str:
     return text.replace("|", "\\|").replace("\n", " ")
 
 
+def _default(text: str) -> str:
+    """A value as code (``1000``, ``rk4``); prose (``the name``) as it is; none as ``-``."""
+    if not text:
+        return "-"
+    return text if " " in text else f"`{text}`"
+
+
 def _type(key: Key) -> str:
     text = key.type
     if key.choices:
-        text += ": " + " \\| ".join(f"`{c}`" for c in key.choices)
+        text += ": " + " | ".join(f"`{c}`" for c in key.choices)
     if key.unit:
         text += f" [{key.unit}]"
     return text
@@ -68,7 +75,7 @@ def render_section(section: Section, level: int = 3) -> str:
         lines += [section.doc, ""]
     lines += ["| Key | Type | Default | Meaning |", "| --- | --- | --- | --- |"]
     for key in section.keys:
-        default = "required" if key.required else (f"`{key.default}`" if key.default else "-")
+        default = "required" if key.required else _default(key.default)
         lines.append(f"| `{key.name}` | {_cell(_type(key))} | {_cell(default)} | {_cell(key.doc)} |")
     return "\n".join(lines) + "\n"
 
