@@ -1,6 +1,7 @@
 """Scenario files: one YAML file is one study (parameters, initial state, integration, cases).
 
-Format (every key is checked; unknown keys, wrong types and missing fields are errors)::
+Format (every key is checked; unknown keys, wrong types and missing fields are errors; the key
+tables, :data:`TOP_TABLE` and those of the kinds, are rendered in ``docs/formats.md``)::
 
     name: paper-open-loop            # [A-Za-z0-9_.-]+, names the report folder
     title: ...                       # optional, one line
@@ -94,8 +95,16 @@ from ..schema.located import (
     read_number,
     read_string,
 )
+from ..schema.reference import Key, names, required_names
 
-PAPER_KEYS: tuple[str, ...] = ("initial_kinetic", "initial_potential", "initial_total")
+#: ``paper:``: numbers the paper prints, compared in the report.
+PAPER_TABLE: tuple[Key, ...] = (
+    Key("initial_kinetic", "number", doc="the paper's initial kinetic energy", unit="J"),
+    Key("initial_potential", "number", doc="the paper's initial potential energy", unit="J"),
+    Key("initial_total", "number", doc="the paper's initial total energy", unit="J"),
+)
+
+PAPER_KEYS: tuple[str, ...] = names(PAPER_TABLE)
 
 
 def _parse_paper(node: Node, problems: Problems) -> dict[str, float]:
@@ -109,8 +118,21 @@ def _parse_paper(node: Node, problems: Problems) -> dict[str, float]:
     return out
 
 
-_TOP_KEYS = ("name", "title", "description", "params", "initial_state", "integration", "paper", "cases")
-_TOP_REQUIRED = ("name", "params", "initial_state", "cases")
+#: The top level of a scenario file (besides the kinds' sections, e.g. ``controller:``).
+TOP_TABLE: tuple[Key, ...] = (
+    Key("name", "name", doc="`[A-Za-z0-9_.-]+`; names the report folder", required=True),
+    Key("title", "string", "the name", "one line, the report's heading"),
+    Key("description", "string", doc="shown in the report"),
+    Key("params", "mapping", doc="the robot's parameters, the paper's symbols (Table 5), SI units",
+        required=True),
+    Key("initial_state", "mapping", doc="every state component, SI units, radians", required=True),
+    Key("integration", "mapping", doc="integration settings (all optional)"),
+    Key("paper", "mapping", doc="numbers the paper prints, compared in the report"),
+    Key("cases", "list of mappings", doc="the cases, at least one", required=True),
+)
+
+_TOP_KEYS = names(TOP_TABLE)
+_TOP_REQUIRED = required_names(TOP_TABLE)
 #: Top-level sections the kinds read (e.g. ``controller:``), with their parsers.
 _SECTIONS: dict[str, Any] = {key: parse for kind in KINDS.values() for key, parse in kind.sections.items()}
 

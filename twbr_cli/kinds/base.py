@@ -19,10 +19,11 @@ import numpy as np
 
 from ..dynamics.contact import wheel_contact_forces
 from ..dynamics.models import Model, as_model
-from ..dynamics.params import PARAM_KEYS, RobotParams
-from ..dynamics.state import STATE_LABELS
+from ..dynamics.params import PARAM_DOC, PARAM_KEYS, RobotParams
+from ..dynamics.state import STATE_LABELS, STATE_UNITS
 from ..records import Case, CaseResult, ScenarioResult
 from ..schema.located import Node, Problems, read_mapping, read_number, read_string
+from ..schema.reference import Key, names
 from ..sim.metrics import contact_summary, energy_summary
 from ..sim.settings import SOLVER_METHODS, IntegrationSettings, Trajectory
 
@@ -39,6 +40,19 @@ PARAM_BASES: dict[str, Callable[[], RobotParams]] = {
 
 #: Strictly positive physical parameters: every key in Table 5 (masses, inertias, lengths, g).
 POSITIVE_PARAMS: frozenset[str] = frozenset(PARAM_KEYS)
+
+#: ``params:`` (top level; a case's ``params:`` takes the same keys but ``base``).
+PARAMS_TABLE: tuple[Key, ...] = (
+    Key("base", "string", "table5", "the paper's parameter set to start from (top level only); eq14 sets "
+        "I_1w = m_w r_w^2/2 of the given m_w, r_w", choices=tuple(PARAM_BASES)),
+    *(Key(k, "number > 0", f"{getattr(RobotParams.table5(), k):g}", PARAM_DOC[k][1], unit=PARAM_DOC[k][0])
+      for k in PARAM_KEYS),
+)
+
+#: ``initial_state:`` (top level: every component required; a case's: overrides).
+STATE_TABLE: tuple[Key, ...] = tuple(
+    Key(k, "number", doc="state component" + (" (tilt from the upward vertical)" if k == "gamma" else ""),
+        required=True, unit=STATE_UNITS[k]) for k in STATE_LABELS)
 
 
 
@@ -87,7 +101,19 @@ def parse_state(node: Node, problems: Problems, base: np.ndarray | None) -> np.n
     return x0 if ok else None
 
 
-SETTING_KEYS = ("t_end", "sample_dt", "method", "rtol", "atol", "max_step")
+_SETTINGS = IntegrationSettings()
+
+#: ``integration:`` (top level and per case; keys not given keep the defaults).
+SETTINGS_TABLE: tuple[Key, ...] = (
+    Key("t_end", "number > 0", f"{_SETTINGS.t_end:g}", "final time (the run starts at 0)", unit="s"),
+    Key("sample_dt", "number > 0", f"{_SETTINGS.sample_dt:g}", "interval of the output samples", unit="s"),
+    Key("method", "string", _SETTINGS.method, "solve_ivp method", choices=SOLVER_METHODS),
+    Key("rtol", "number > 0", f"{_SETTINGS.rtol:g}", "relative tolerance of the integrator"),
+    Key("atol", "number > 0", f"{_SETTINGS.atol:g}", "absolute tolerance of the integrator"),
+    Key("max_step", "number > 0 or .inf", f"{_SETTINGS.max_step:g}", "largest integrator step", unit="s"),
+)
+
+SETTING_KEYS = names(SETTINGS_TABLE)
 
 
 def parse_settings(node: Node | None, problems: Problems,
@@ -129,8 +155,17 @@ class CaseContext:
     sections: dict[str, Any]
 
 
-#: Keys every case kind accepts.
-COMMON_CASE_KEYS: tuple[str, ...] = ("id", "kind", "model", "params", "initial_state", "integration")
+#: Keys every case kind accepts (``cases[i]``).
+CASE_TABLE: tuple[Key, ...] = (
+    Key("id", "name", doc="`[A-Za-z0-9_.-]+`, unique; names trajectory-<id>.csv", required=True),
+    Key("kind", "string", "open_loop", "the kind of case: open_loop or closed_loop (its keys below)"),
+    Key("model", "string", doc="the plant: modified or conventional (or MM, CM; any case)", required=True),
+    Key("params", "mapping", doc="overrides of the top-level params (no base)"),
+    Key("initial_state", "mapping", doc="overrides of the top-level initial_state"),
+    Key("integration", "mapping", doc="overrides of the top-level integration"),
+)
+
+COMMON_CASE_KEYS: tuple[str, ...] = names(CASE_TABLE)
 
 
 def parse_common(mapping: dict[str, Node], node: Node, problems: Problems,

@@ -45,6 +45,7 @@ from ..dynamics.state import STATE_LABELS
 from ..records import Case, CaseResult, ScenarioResult
 from ..report.closed_loop import controller_rows, render_closed_loop
 from ..schema.located import Node, Problems, describe, join, read_bool, read_mapping, read_number, read_string
+from ..schema.reference import Key, names
 from ..sim import batch
 from ..sim.closed_loop import control_grid, simulate_closed_loop
 from ..sim.metrics import METRIC_KEYS, OUTCOMES, TRACKING_FROM, closed_loop_metrics
@@ -54,16 +55,54 @@ from .base import CaseContext, CaseKind, case_result, parse_params, read_model, 
 #: the sliding variables (s1 [m/s], s2, s3 [rad/s]), the motor work W and E - E0 - W [J].
 CSV_EXTRA: tuple[str, ...] = ("tau1", "tau2", "s1", "s2", "s3", "work", "work_energy_residual")
 
-#: Keys of a ``controller:`` mapping (top-level defaults and per-case overrides).
-CONTROLLER_KEYS: tuple[str, ...] = (
-    "model", "params", "gains", "rate_hz", "boundary_layer", "torque_limit", "theta_dot_d", "gamma_d",
-    "plant_integrator", "substeps",
-)
-
 PLANT_INTEGRATORS: tuple[str, ...] = ("rk4", "solve_ivp")
 
-CLOSED_LOOP_CHECK_KEYS: tuple[str, ...] = (
-    "balanced", "tracks", "tracking_tolerance", "work_energy_tolerance")
+_CONFIG_DEFAULTS = {f.name: f.default for f in dataclasses.fields(ControllerConfig)}
+
+#: A ``controller:`` mapping (top-level defaults and per-case overrides, merged key by key).
+CONTROLLER_TABLE: tuple[Key, ...] = (
+    Key("model", "string", doc="the controller's own model: modified or conventional (here or at the "
+        "top level)", required=True),
+    Key("params", "mapping", doc="the controller's parameters: overrides of the plant's (keys of params)"),
+    Key("gains", "mapping", "Sect. 3.4", "gains k1..k6, c1..c3 (>= 0); merged gain by gain"),
+    Key("rate_hz", "number > 0", f"{_CONFIG_DEFAULTS['rate_hz']:g}", "control rate, zero-order hold",
+        unit="Hz"),
+    Key("boundary_layer", "number > 0 or null", "null", "null: sgn as printed; phi > 0: sat(s/phi)"),
+    Key("torque_limit", "number > 0 or null", "null", "per-wheel bound on |tau_i|; null: none", unit="N m"),
+    Key("theta_dot_d", "number", f"{_CONFIG_DEFAULTS['theta_dot_d']:g}", "reference yaw rate", unit="rad/s"),
+    Key("gamma_d", "number", f"{_CONFIG_DEFAULTS['gamma_d']:g}", "reference tilt", unit="rad"),
+    Key("plant_integrator", "string", "rk4", "the plant between samples (solve_ivp uses integration.*)",
+        choices=PLANT_INTEGRATORS),
+    Key("substeps", "whole number >= 1", "1", "RK4 steps per control period"),
+)
+
+#: Keys of a ``controller:`` mapping (top-level defaults and per-case overrides).
+CONTROLLER_KEYS: tuple[str, ...] = names(CONTROLLER_TABLE)
+
+#: ``controller.gains`` (paper Sect. 3.4 defaults).
+GAINS_TABLE: tuple[Key, ...] = tuple(
+    Key(k, "number >= 0", f"{getattr(Gains(), k):g}", "sliding-mode gain") for k in GAIN_KEYS)
+
+#: ``checks:`` of a closed-loop case; each one declared is checked (exit 1 if not).
+CHECKS_TABLE: tuple[Key, ...] = (
+    Key("balanced", "boolean", doc="whether |gamma(t_end)| < 0.01 rad is expected"),
+    Key("tracks", "boolean", doc="whether max |thetadot - thetadot_d| after 5 s < tracking_tolerance is "
+        "expected (needs integration.t_end > 5)"),
+    Key("tracking_tolerance", "number > 0", "0.1", "bound of the tracking error", unit="rad/s"),
+    Key("work_energy_tolerance", "number > 0", doc="bound on max |E - E0 - W| (W: the motors' work)",
+        unit="J"),
+)
+
+CLOSED_LOOP_CHECK_KEYS: tuple[str, ...] = names(CHECKS_TABLE)
+
+#: The keys a closed-loop case adds to :data:`twbr_cli.kinds.base.CASE_TABLE`.
+CLOSED_LOOP_TABLE: tuple[Key, ...] = (
+    Key("controller", "mapping", doc="overrides of the top-level controller: (keys below)"),
+    Key("checks", "mapping", doc="what the run must show (keys below)"),
+)
+
+#: Open-loop keys a closed-loop case accepts only to refuse them with a pointed message.
+REFUSED_OPEN_LOOP_KEYS: tuple[str, ...] = ("expect", "tolerance")
 
 
 @dataclass(frozen=True)
@@ -228,7 +267,7 @@ class ClosedLoop(CaseKind):
     """Sliding-mode path tracking on a plant, sampled at ``rate_hz`` with zero-order hold."""
 
     name: ClassVar[str] = "closed_loop"
-    keys: ClassVar[tuple[str, ...]] = ("controller", "checks", "expect", "tolerance")
+    keys: ClassVar[tuple[str, ...]] = names(CLOSED_LOOP_TABLE) + REFUSED_OPEN_LOOP_KEYS
     sections: ClassVar[dict[str, Any]] = {"controller": _parse_controller_mapping}
     csv_columns: ClassVar[tuple[str, ...]] = CSV_EXTRA
 

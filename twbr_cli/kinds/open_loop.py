@@ -24,11 +24,20 @@ from ..dynamics.state import STATE_LABELS
 from ..records import Case, CaseResult, ScenarioResult
 from ..report.open_loop import render_open_loop
 from ..schema.located import Node, Problems, describe, join, read_number, read_string
+from ..schema.reference import Key, names
 from ..sim import batch
 from ..sim.open_loop import simulate_open_loop
 from .base import CaseContext, CaseKind, case_result, whole_multiple
 
 EXPECTATIONS: tuple[str, ...] = ("conserved", "not-conserved")
+
+#: The keys an open-loop case adds to :data:`twbr_cli.kinds.base.CASE_TABLE`.
+OPEN_LOOP_TABLE: tuple[Key, ...] = (
+    Key("tau", "[tau1, tau2]", "[0, 0]", "constant motor torques (tau1 left, tau2 right)", unit="N m"),
+    Key("expect", "string", doc="the energy check: conserved passes when max |E - E0| / |E0| <= tolerance, "
+        "not-conserved when it exceeds it", choices=EXPECTATIONS),
+    Key("tolerance", "number > 0", doc="bound of the relative drift max |E - E0| / |E0| (with expect)"),
+)
 
 
 @dataclass(frozen=True)
@@ -59,7 +68,7 @@ class OpenLoop(CaseKind):
     """Free (or constant-torque) response, integrated by ``solve_ivp``."""
 
     name: ClassVar[str] = "open_loop"
-    keys: ClassVar[tuple[str, ...]] = ("tau", "expect", "tolerance")
+    keys: ClassVar[tuple[str, ...]] = names(OPEN_LOOP_TABLE)
 
     def parse(self, mapping: dict[str, Node], node: Node, problems: Problems, common: dict[str, Any] | None,
               ctx: CaseContext) -> Case | None:
