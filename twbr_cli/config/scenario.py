@@ -26,34 +26,10 @@ tables, :data:`TOP_TABLE` and those of the kinds, are rendered in ``docs/formats
         expect: conserved            # optional: conserved | not-conserved
         tolerance: 1.0e-8            # with expect: bound on max |E - E0| / |E0| (relative)
 
-A closed-loop case (the sliding-mode controller of :mod:`twbr_cli.control.sliding_mode` on the plant
-``model``) takes ``controller`` and ``checks`` instead of ``tau`` / ``expect``; an optional
-top-level ``controller:`` section holds defaults that each case's ``controller:`` overrides
-key by key (``gains`` merge gain by gain)::
-
-    controller:                      # optional defaults (Sect. 3.4 values shown)
-      model: modified                # the controller's own model: modified | conventional
-      params: {h: 0.22}              # the controller's parameters: overrides of the plant's
-      gains: {k1: 2, k2: 4, k3: 0.4, k4: 0.2, k5: 0.4, k6: 0.2, c1: 0.4, c2: 0.4, c3: 0.4}
-      rate_hz: 1000                  # control rate, zero-order hold
-      boundary_layer: null           # null: sgn as printed; phi > 0: sat(s/phi)
-      torque_limit: null             # per-wheel |tau_i| bound [N m]; null: none
-      theta_dot_d: 1                 # reference yaw rate [rad/s]
-      gamma_d: 0                     # reference tilt [rad]
-      plant_integrator: rk4          # plant between samples: rk4 | solve_ivp (integration.*)
-      substeps: 1                    # RK4 steps per control period
-    cases:
-      - id: MM-controller
-        kind: closed_loop
-        model: modified              # the plant
-        controller: {model: modified}
-        checks:                      # optional; each one declared is checked (exit 1 if not)
-          balanced: true             # |gamma(t_end)| < 0.01 rad expected (or false)
-          tracks: true               # max |thetadot - thetadot_d| after 5 s < tracking_tolerance
-          tracking_tolerance: 0.1    # [rad/s]
-          work_energy_tolerance: 1.0e-6   # bound on max |E - E0 - W| [J]
-
-``integration.t_end`` and ``sample_dt`` must be whole numbers of control periods.
+The keys ``tau``/``expect``/``tolerance`` are the open-loop kind's
+(:mod:`twbr_cli.kinds.open_loop`); a ``kind: closed_loop`` case takes ``controller`` and
+``checks`` instead, with an optional top-level ``controller:`` section of defaults
+(:mod:`twbr_cli.kinds.closed_loop`, whose docstring shows the format).
 
 Numbers may be written as YAML numbers or as short arithmetic strings over ``pi``
 (``"pi/2"``, ``"-pi/10"``, ``"3*pi/4"``, ``"1e-8"``), evaluated by a tiny AST walker
@@ -63,9 +39,8 @@ Loading composes the YAML with ``yaml.SafeLoader`` (no arbitrary tags) and keeps
 node's line, so each problem is reported as ``FILE:LINE: key.path: what is wrong``;
 all problems are collected and raised together as one :class:`InputError`.
 
-Extending: a case kind is one entry of :data:`CASE_KINDS` (its extra keys and a parser);
-a top-level section is one entry of :data:`SECTIONS`. :class:`Case` carries a free
-``controller`` slot for kinds that need one.
+Extending: a kind of case is one module of :mod:`twbr_cli.kinds` registered in
+:data:`twbr_cli.kinds.KINDS`; its keys, parser and top-level sections are read from it here.
 """
 
 from __future__ import annotations
