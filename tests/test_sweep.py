@@ -353,7 +353,7 @@ def test_bad_workers_or_scheduler_exit_2_and_write_nothing(folder: Path) -> None
     out = folder / "out"
     result = CliRunner().invoke(app, ["sweep", str(spec), "--out", str(out), "--workers", "0"])
     assert result.exit_code == 2 and "--workers must be at least 1" in result.output
-    assert not any(out.iterdir())
+    assert not out.exists(), "a refused command leaves no --out behind"
 
 
 def test_colour_scale_is_log_for_values_spanning_decades() -> None:

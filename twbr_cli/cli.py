@@ -343,7 +343,7 @@ def sweep(
     console = Console(quiet, as_json)
     try:
         result = run_sweep_file(spec, out, scheduler=scheduler, workers=workers,
-                                progress=None if quiet else _SweepBar(spec.stem))
+                                progress=_SweepBar(spec.stem, quiet))
     except TwbrError as err:
         raise _fail(err) from None
     console.result(describe_sweep(result))
@@ -441,13 +441,21 @@ def describe_sweep(result) -> str:
 
 
 class _SweepBar:
-    """The sweep's progress bar (rich: cases done, rate, elapsed, ETA) on stderr, fed by the runner."""
+    """The sweep's progress bar (rich: cases done, rate, elapsed, ETA) and its warnings (a kept
+    chunk computed again) on stderr, fed by the runner; ``quiet``: neither."""
 
-    def __init__(self, description: str) -> None:
+    def __init__(self, description: str, quiet: bool = False) -> None:
         self.description = description
+        self.quiet = quiet
         self.bar: Any = None
 
+    def warn(self, message: str) -> None:
+        if not self.quiet:
+            typer.echo(f"warning: {message}", err=True)
+
     def start(self, total: int, completed: int) -> None:
+        if self.quiet:
+            return
         from rich.console import Console as RichConsole
         from rich.progress import (
             BarColumn,
@@ -472,7 +480,8 @@ class _SweepBar:
         self.task = self.bar.add_task(self.description, total=total, completed=completed)
 
     def advance(self, n: int) -> None:
-        self.bar.advance(self.task, n)
+        if self.bar is not None:
+            self.bar.advance(self.task, n)
 
     def stop(self) -> None:
         if self.bar is not None:

@@ -1,23 +1,93 @@
 """Where a sweep's chunks run: in this process, on local worker processes (forked, so they
-inherit the compiled kernels), or on a Dask distributed cluster (``--scheduler ADDRESS``)."""
+inherit the compiled kernels), or on a Dask distributed cluster (``--scheduler ADDRESS``).
+
+Lifetime of local workers: they die with the sweep's main process, however it ends. Each
+worker asks the kernel to kill it when its parent dies (Linux ``prctl(PR_SET_PDEATHSIG)``,
+so a SIGKILL of the parent takes the workers along at once) and also watches its parent
+from a thread (``os.getppid()`` changes when the parent is gone: the fallback elsewhere).
+Workers ignore SIGINT (a Ctrl-C at the terminal reaches the whole process group; the parent
+alone decides) and take the default action on SIGTERM and SIGHUP. After an interruption or
+an error the parent kills its workers before it returns.
+
+Interruptions: while a sweep runs, :class:`Interruptions` turns SIGTERM and SIGHUP into the
+same ``KeyboardInterrupt`` as SIGINT, so every way of stopping a sweep ends in the same
+resume message; :func:`interrupted_by` recognises a ``KeyboardInterrupt`` that a compiled
+kernel wrapped in a ``SystemError`` (numba's dispatcher returns with the signal's exception
+set, when Ctrl-C lands inside a kernel run in this process).
+"""
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import multiprocessing
 import os
+import signal
+import sys
+import threading
+import time
+from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures import as_completed as cf_completed
 from typing import Any
 
 from ..errors import InputError, TwbrError
 
+#: ``prctl`` option: the signal the kernel sends a process when its parent dies (linux/prctl.h).
+PR_SET_PDEATHSIG = 1
+#: Seconds between a worker's looks at its parent (the fallback where prctl is missing).
+PARENT_POLL_S = 0.5
+#: Signals a sweep handles as it handles SIGINT (Ctrl-C): keep the finished chunks, say so.
+STOP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n))
+
+
+def _die_with_parent(parent: int) -> None:
+    """Worker initializer: end this process when ``parent`` (the sweep's main process) ends."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    for sig in STOP_SIGNALS[1:]:  # the parent's Python handlers were copied by fork: drop them
+        signal.signal(sig, signal.SIG_DFL)
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):
+            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    if os.getppid() != parent:  # the parent died before the request above was made
+        os._exit(1)
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="twbr-parent-watch", daemon=True).start()
+
+
+def _kill_workers(pool: ProcessPoolExecutor) -> None:
+    """Kill the pool's worker processes now (a chunk half done is lost; it is recomputed)."""
+    kill = getattr(pool, "kill_workers", None)  # Python >= 3.14
+    if kill is not None:
+        kill()
+        return
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        with contextlib.suppress(OSError, ValueError, AttributeError):
+            p.kill()
+    for p in procs:
+        with contextlib.suppress(OSError, ValueError, AttributeError, AssertionError):
+            p.join(5.0)
+
 
 class Executor:
-    """Local processes (``concurrent.futures``) or a Dask distributed client."""
+    """Local processes (``concurrent.futures``) or a Dask distributed client.
+
+    A scheduler is connected to, and the worker count checked, when the executor is made (so
+    a bad ``--scheduler`` or ``--workers`` fails before anything is written); local worker
+    processes start on the first :meth:`map_unordered` (after the caller compiled the kernels,
+    which the forked workers then inherit).
+    """
 
     def __init__(self, scheduler: str | None, workers: int | None) -> None:
         self.client = None
-        self.pool = None
+        self.pool: ProcessPoolExecutor | None = None
         if scheduler is not None:
             try:
                 from distributed import Client
@@ -25,18 +95,23 @@ class Executor:
                 raise TwbrError(f"--scheduler needs dask distributed: {err}") from None
             try:
                 self.client = Client(scheduler, timeout="10s")
-            except (OSError, TimeoutError) as err:
-                raise InputError(f"--scheduler {scheduler}: cannot connect: {err}") from None
+            except Exception as err:  # noqa: BLE001 - any failure to connect is the address's
+                reason = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+                raise InputError(f"--scheduler {scheduler}: cannot connect: {reason}") from None
             self.workers = max(1, len(self.client.scheduler_info().get("workers", {})))
         else:
             self.workers = workers if workers is not None else (os.cpu_count() or 1)
             if self.workers < 1:
                 raise InputError(f"--workers must be at least 1, got {self.workers}")
-            if self.workers > 1:
-                # fork: workers inherit the compiled kernels (warmed up before), no re-import.
-                self.pool = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("fork"))
 
-    def map_unordered(self, fn: Any, items: list[Any]):
+    def _local_pool(self) -> ProcessPoolExecutor:
+        if self.pool is None:
+            # fork: workers inherit the compiled kernels (warmed up before), no re-import.
+            self.pool = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("fork"),
+                                            initializer=_die_with_parent, initargs=(os.getpid(),))
+        return self.pool
+
+    def map_unordered(self, fn: Any, items: list[Any]) -> Iterator[tuple[Any, Any]]:
         """Yield ``(item, result)`` as each finishes."""
         if self.client is not None:
             from distributed import as_completed
@@ -44,8 +119,9 @@ class Executor:
             futures = {self.client.submit(fn, it, pure=False): it for it in items}
             for fut in as_completed(futures):
                 yield futures[fut], fut.result()
-        elif self.pool is not None:
-            futures = {self.pool.submit(fn, it): it for it in items}
+        elif self.workers > 1:
+            pool = self._local_pool()
+            futures = {pool.submit(fn, it): it for it in items}
             try:
                 for fut in cf_completed(futures):
                     yield futures[fut], fut.result()
@@ -57,8 +133,76 @@ class Executor:
             for it in items:
                 yield it, fn(it)
 
-    def close(self) -> None:
+    def close(self, kill: bool = False) -> None:
+        """Release the workers; ``kill``: stop them now (after an interruption or an error)."""
         if self.pool is not None:
-            self.pool.shutdown(wait=False, cancel_futures=True)
+            if kill:
+                _kill_workers(self.pool)
+            else:
+                self.pool.shutdown(wait=True)
+            self.pool = None
         if self.client is not None:
-            self.client.close()
+            with contextlib.suppress(Exception):  # closing a client that lost its scheduler
+                self.client.close()
+            self.client = None
+
+
+def interrupted_by(err: BaseException) -> bool:
+    """Whether ``err`` is, or was caused by, an interruption (``KeyboardInterrupt``)."""
+    seen: set[int] = set()
+    e: BaseException | None = err
+    while e is not None and id(e) not in seen:
+        if isinstance(e, KeyboardInterrupt):
+            return True
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
+    return False
+
+
+class Interruptions:
+    """While active (``with``), SIGTERM and SIGHUP raise ``KeyboardInterrupt`` as SIGINT does.
+
+    :attr:`signum` is the first stop signal received (``None``: none); another one within
+    :attr:`GRACE_S` of it is ignored, so the caller's clean-up (killing the workers) finishes.
+    Outside the main thread (where Python cannot install handlers) nothing is changed.
+    """
+
+    #: Seconds after the first stop signal during which further ones are ignored (the clean-up).
+    GRACE_S = 10.0
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self._first = 0.0
+        self._previous: dict[int, Any] = {}
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.signum is not None and time.monotonic() - self._first < self.GRACE_S:
+            return  # already stopping: let the clean-up run
+        if self.signum is None:
+            self.signum, self._first = signum, time.monotonic()
+        raise KeyboardInterrupt
+
+    def __enter__(self) -> Interruptions:
+        if threading.current_thread() is threading.main_thread():
+            for sig in STOP_SIGNALS:
+                prev = signal.getsignal(sig)
+                if sig == signal.SIGINT and prev is not signal.default_int_handler:
+                    continue  # someone else (a caller, a test runner) handles Ctrl-C: keep theirs
+                self._previous[sig] = prev
+                signal.signal(sig, self._handle)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, prev in self._previous.items():
+            signal.signal(sig, prev if prev is not None else signal.SIG_DFL)
+        self._previous.clear()
+
+    @property
+    def name(self) -> str:
+        """The signal's name (``SIGTERM``), or ``SIGINT`` for a plain ``KeyboardInterrupt``."""
+        return signal.Signals(self.signum).name if self.signum is not None else "SIGINT"
+
+    @property
+    def exit_code(self) -> int:
+        """The shell's convention for a process ended by a signal: 128 + its number."""
+        return 128 + (self.signum if self.signum is not None else signal.SIGINT)

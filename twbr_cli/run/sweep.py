@@ -11,8 +11,8 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import shutil
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -27,8 +27,9 @@ from ..kinds import kind_of
 from ..records import Case, Simulation, SweepResult, SweepSpec
 from ..report.sweep import render_report
 from ..sim.settings import SimulationError
-from .executor import Executor
-from .files import atomic_folder, atomic_write
+from .chunks import ResumeFolder, chunk_identity
+from .executor import Executor, Interruptions, interrupted_by
+from .files import atomic_folder
 from .index import write_index
 
 
@@ -40,6 +41,7 @@ class Chunk:
     base: Case
     simulation: Simulation
     values: dict[str, np.ndarray]  # varied key -> (n,)
+    start: int = 0  # the first case's place in the sweep's sample list
 
 
 def _apply(base: Case, values: dict[str, Any]) -> Case:
@@ -124,13 +126,12 @@ def _chunks(spec: SweepSpec) -> list[Chunk]:
     size = spec.simulation.chunk_size
     n = spec.n_samples
     values = {k: spec.samples[k] for k in spec.varied}
-    return [Chunk(i, spec.base, spec.simulation, {k: v[a:a + size] for k, v in values.items()})
+    return [Chunk(i, spec.base, spec.simulation, {k: v[a:a + size] for k, v in values.items()}, a)
             for i, a in enumerate(range(0, n, size))]
 
 
-def _savez(path: str, arrays: dict[str, np.ndarray]) -> None:
-    with open(path, "wb") as fh:
-        np.savez(fh, **arrays)
+def _rows(chunk: Chunk) -> int:
+    return len(next(iter(chunk.values.values())))
 
 
 def _warm_up(spec: SweepSpec) -> None:
@@ -141,13 +142,26 @@ def _warm_up(spec: SweepSpec) -> None:
 
 
 class Interrupted(TwbrError):
-    """The user interrupted a sweep; finished chunks are kept for the next run."""
+    """The user interrupted a sweep (Ctrl-C, SIGTERM, SIGHUP); finished chunks are kept for the
+    next run. The exit code is the shell's for the signal (130 for SIGINT, 143 for SIGTERM)."""
 
     exit_code = 130
 
+    def __init__(self, message: str, exit_code: int = 130) -> None:
+        super().__init__(message)
+        self.exit_code = exit_code
+
+
+class ResumeWarning(UserWarning):
+    """A kept chunk could not be used (truncated, corrupt, foreign) and is computed again."""
+
 
 class Progress(Protocol):
-    """What a sweep tells about its progress (the CLI draws a bar from it)."""
+    """What a sweep tells about its progress (the CLI draws a bar from it).
+
+    ``warn(message)``, when the object has it, receives one-line warnings (a kept chunk that is
+    computed again); without it they are :class:`ResumeWarning` warnings.
+    """
 
     def start(self, total: int, completed: int) -> None: ...
 
@@ -156,86 +170,104 @@ class Progress(Protocol):
     def stop(self) -> None: ...
 
 
+def _warner(progress: Progress | None) -> Any:
+    warn = getattr(progress, "warn", None)
+    if warn is not None:
+        return warn
+    return lambda message: warnings.warn(message, ResumeWarning, stacklevel=4)
+
+
 def run_sweep(spec: SweepSpec, out: Path, scheduler: str | None = None, workers: int | None = None,
               progress: Progress | None = None) -> SweepResult:
-    """Run (or resume) a sweep and write ``out/<name>/`` (and its ``compare:`` sweep's folder)."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    compared = None
-    if spec.compare is not None:
-        compared = compared_table(spec.compare, out, scheduler, workers, progress)
-    t0 = time.perf_counter()  # this sweep's own time (the compared one reports its own)
-    partial = out / f".{spec.name}.partial"
-    digest = spec.digest()
-    stamp = partial / "sweep.json"
-    if partial.exists():
-        try:
-            same = json.loads(stamp.read_text()).get("digest") == digest
-        except (OSError, ValueError):
-            same = False
-        if not same:
-            shutil.rmtree(partial)
-    (partial / "chunks").mkdir(parents=True, exist_ok=True)
-    atomic_write(stamp, lambda p: p.write_text(json.dumps({"digest": digest, "name": spec.name})))
+    """Run (or resume) a sweep and write ``out/<name>/`` (and its ``compare:`` sweep's folder).
 
+    Finished chunks are kept in ``out/.<name>.partial/`` (:mod:`twbr_cli.run.chunks`) until the
+    report is in place. Ctrl-C, SIGTERM and SIGHUP stop the workers and raise
+    :class:`Interrupted` saying what was kept; after any end of this process (a SIGKILL
+    included) the next run resumes from the kept chunks and writes the same ``results.csv``,
+    byte for byte, as an uninterrupted run.
+    """
+    out = Path(out)
+    resume = ResumeFolder(out, spec.name, spec.digest(), _warner(progress))
+    resume.check()  # a planted link or file refused before anything is written
+    executor = Executor(scheduler, workers)  # a bad --scheduler / --workers: before anything is written
     chunks = _chunks(spec)
     done: dict[int, dict[str, np.ndarray]] = {}
-    for ch in chunks:
-        f = partial / "chunks" / f"chunk-{ch.index:05d}.npz"
-        if f.exists():
+    started = False
+    try:
+        with Interruptions() as stop:
             try:
-                with np.load(f) as z:
-                    done[ch.index] = {k: z[k] for k in z.files}
-            except (OSError, ValueError):
-                f.unlink()
-    resumed = len(done)
-    resumed_ids = set(done)
-    todo = [ch for ch in chunks if ch.index not in done]
-    if todo:
-        _warm_up(spec)
-        try:
-            executor = Executor(scheduler, workers)
-        except TwbrError:
-            if not done:  # nothing computed yet: leave nothing behind
-                shutil.rmtree(partial, ignore_errors=True)
-            raise
-        bar = progress
-        try:
-            if bar is not None:
-                bar.start(spec.n_samples, sum(len(next(iter(c.values.values()))) for c in chunks
-                                              if c.index in done))
-            for ch, result in executor.map_unordered(run_chunk, todo):
-                f = partial / "chunks" / f"chunk-{ch.index:05d}.npz"
-                atomic_write(f, lambda p, r=result: _savez(p, r))
-                done[ch.index] = result
-                if bar is not None:
-                    bar.advance(len(next(iter(ch.values.values()))))
-        except KeyboardInterrupt:
-            raise Interrupted(f"interrupted: {len(done)} of {len(chunks)} chunks kept in {partial}; "
-                              "run the same command to resume") from None
-        finally:
-            if bar is not None:
-                bar.stop()
-            executor.close()
+                compared = None
+                if spec.compare is not None:
+                    compared = compared_table(spec.compare, out, scheduler, workers, progress)
+                t0 = time.perf_counter()  # this sweep's own time (the compared one reports its own)
+                out.mkdir(parents=True, exist_ok=True)
+                with resume:
+                    started = True
+                    resumed = _compute(spec, chunks, done, resume, executor, progress)
+                    result = _finish(spec, chunks, done, resumed, out, compared, time.perf_counter() - t0)
+                resume.remove()
+            except BaseException as err:
+                executor.close(kill=True)
+                if isinstance(err, TwbrError) or not interrupted_by(err):
+                    raise
+                how = "interrupted" if stop.name == "SIGINT" else f"interrupted ({stop.name})"
+                kept = (f"{len(done)} of {len(chunks)} chunks kept in {resume.path}; run the same "
+                        "command to resume") if started else "nothing computed yet"
+                raise Interrupted(f"{how}: {kept}", stop.exit_code) from None
+    finally:
+        executor.close()
+    return result
 
+
+def _compute(spec: SweepSpec, chunks: list[Chunk], done: dict[int, dict[str, np.ndarray]],
+             resume: ResumeFolder, executor: Executor, progress: Progress | None) -> set[int]:
+    """Every chunk's metrics into ``done``: the kept ones read back, the others computed (and
+    kept as each finishes). Returns the indices of the chunks read back."""
+    digest = spec.digest()
+    ident = {ch.index: chunk_identity(digest, ch.index, ch.start, ch.values) for ch in chunks}
+    for ch in chunks:
+        kept = resume.load(ident[ch.index])
+        if kept is not None:
+            done[ch.index] = kept
+    resumed = set(done)
+    todo = [ch for ch in chunks if ch.index not in done]
+    if not todo:
+        return resumed
+    _warm_up(spec)
+    if progress is not None:
+        progress.start(spec.n_samples, sum(_rows(c) for c in chunks if c.index in done))
+    try:
+        for ch, result in executor.map_unordered(run_chunk, todo):
+            resume.save(ident[ch.index], result)
+            done[ch.index] = result
+            if progress is not None:
+                progress.advance(_rows(ch))
+    finally:
+        if progress is not None:
+            progress.stop()
+    return resumed
+
+
+def _finish(spec: SweepSpec, chunks: list[Chunk], done: dict[int, dict[str, np.ndarray]],
+            resumed: set[int], out: Path, compared: dict[str, np.ndarray] | None,
+            seconds: float) -> SweepResult:
+    """Assemble the table and write the report folder; the sweep's record."""
     metrics = _assemble(chunks, done)
     table = _table(spec, metrics)
     passed = table["passed"]
     folder = out / spec.name
-    seconds = time.perf_counter() - t0
     steps = 0
     if spec.simulation.path == "batch":
         t_end = spec.simulation.t_end or spec.base.settings.t_end
         steps = kind_of(spec.base).sweep_rk4_steps(spec.base, t_end, spec.simulation.dt,
                                                    spec.simulation.substeps)
         # only the cases computed in this run (resumed chunks cost nothing now)
-        steps *= sum(len(next(iter(c.values.values()))) for c in chunks if c.index >= 0) - sum(
-            len(next(iter(c.values.values()))) for c in chunks if c.index in resumed_ids)
+        steps *= sum(_rows(c) for c in chunks if c.index not in resumed)
     result = SweepResult(spec.name, folder, spec.n_samples, int(np.sum(passed == 1.0)),
-                         int(np.sum(table["failed"])), resumed, seconds, steps, list(table),
+                         int(np.sum(table["failed"])), len(resumed), seconds, steps, list(table),
                          base_values=_base_values(spec))
     _write_outputs(spec, table, result, out, compared)
-    shutil.rmtree(partial, ignore_errors=True)
     return result
 
 
