@@ -212,8 +212,13 @@ def run_sweep(spec: SweepSpec, out: Path, scheduler: str | None = None, workers:
                 if isinstance(err, TwbrError) or not interrupted_by(err):
                     raise
                 how = "interrupted" if stop.name == "SIGINT" else f"interrupted ({stop.name})"
-                kept = (f"{len(done)} of {len(chunks)} chunks kept in {resume.path}; run the same "
-                        "command to resume") if started else "nothing computed yet"
+                if started:
+                    kept = f"{len(done)} of {len(chunks)} chunks kept in {resume.path}"
+                elif resume.path.is_dir():  # before this run opened it: an earlier run's chunks
+                    kept = f"the chunks of earlier runs kept in {resume.path}"
+                else:
+                    kept = "nothing computed yet"
+                kept += "; run the same command to resume"
                 raise Interrupted(f"{how}: {kept}", stop.exit_code) from None
     finally:
         executor.close()
