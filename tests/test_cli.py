@@ -50,7 +50,7 @@ def test_run_ok_exit_0(tmp_path: Path) -> None:
     assert f"report: {out / 'cli-demo' / 'index.html'}" in res.output
     folder = out / "cli-demo"
     assert sorted(p.name for p in folder.iterdir()) == [
-        "index.html", "summary.json", "trajectory-CM.csv", "trajectory-MM.csv"]
+        ".twbr-report", "index.html", "summary.json", "trajectory-CM.csv", "trajectory-MM.csv"]
     for cid in ("MM", "CM"):
         lines = (folder / f"trajectory-{cid}.csv").read_text().splitlines()
         # the common columns, the open-loop ones (torques, motor work, normal forces), the wheel angles

@@ -119,7 +119,7 @@ def test_run_writes_closed_loop_report(tmp_path: Path) -> None:
     assert res.exit_code == 0, res.output
     folder = out / "cl-demo"
     assert sorted(p.name for p in folder.iterdir()) == [
-        "index.html", "summary.json", "trajectory-CM-controller.csv", "trajectory-MM-controller.csv"]
+        ".twbr-report", "index.html", "summary.json", "trajectory-CM-controller.csv", "trajectory-MM-controller.csv"]
     header = (folder / "trajectory-MM-controller.csv").read_text().splitlines()[0].split(",")
     assert header == [*CSV_COLUMNS, *CSV_EXTRA, *WHEEL_COLUMNS]  # the wheel angles always last
     assert header[: len(CSV_COLUMNS)] == list(CSV_COLUMNS)

@@ -138,7 +138,7 @@ def test_report_contents(tmp_path: Path) -> None:
     assert result.passed
     folder = tmp_path / "out" / "short"
     assert sorted(p.name for p in folder.iterdir()) == [
-        "index.html", "summary.json", "trajectory-CM.csv", "trajectory-MM.csv"]
+        ".twbr-report", "index.html", "summary.json", "trajectory-CM.csv", "trajectory-MM.csv"]
     html = (folder / "index.html").read_text()
     for needle in ("Fig. 4", "Fig. 5", "Fig. 6", "Paper vs this run", "57.57", "9.78", "67.35", "unexplained",
                    "hypothesis", "Errata", "wheel-spin-inertia", "initial-potential-energy", "numpy", "scipy",
@@ -215,17 +215,18 @@ def test_simulation_error_is_kept_as_a_failed_case(tmp_path: Path, monkeypatch: 
     assert mm.t.size == 1 and cm.failure is None and cm.t.size > 1
     folder = tmp_path / "out" / result.scenario.name
     assert sorted(p.name for p in folder.iterdir()) == [
-        "index.html", "summary.json", "trajectory-CM.csv", "trajectory-MM.csv"]
+        ".twbr-report", "index.html", "summary.json", "trajectory-CM.csv", "trajectory-MM.csv"]
 
 
 def test_replace_dir_swaps_and_cleans(tmp_path: Path) -> None:
     final, new = tmp_path / "r", tmp_path / "new"
     final.mkdir()
-    (final / "a").write_text("old")
+    (final / "index.html").write_text("old")
+    run_files.write_marker(final, "study")
     new.mkdir()
-    (new / "a").write_text("new")
+    (new / "index.html").write_text("new")
     run_files._replace_dir(new, final)
-    assert (final / "a").read_text() == "new" and [p.name for p in tmp_path.iterdir()] == ["r"]
+    assert (final / "index.html").read_text() == "new" and [p.name for p in tmp_path.iterdir()] == ["r"]
 
 
 def test_reproduce_paper_index(tmp_path: Path) -> None:

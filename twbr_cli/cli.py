@@ -16,6 +16,7 @@ terminal and ``NO_COLOR`` is unset or empty (https://no-color.org).
 from __future__ import annotations
 
 import os
+import signal
 import sys
 from enum import Enum
 from pathlib import Path
@@ -479,6 +480,20 @@ class _SweepBar:
             self.bar.stop()
 
 
+def _interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
+def handle_signals() -> None:
+    """SIGTERM and SIGHUP stop a command as Ctrl-C (SIGINT) does: the run layer removes its
+    temporary files, keeps the previous report and says so in one line, exit code
+    :data:`twbr_cli.errors.EXIT_INTERRUPTED`."""
+    for name in ("SIGTERM", "SIGHUP"):
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), _interrupt)
+
+
 def main() -> None:
     """Console-script entry point."""
+    handle_signals()
     app()

@@ -10,7 +10,11 @@ Exit codes (the same for ``twbr run``, ``twbr reproduce-paper`` and ``twbr sweep
 - :data:`EXIT_SIMULATION_FAILED` 3: a case's integration failed or its state went
   non-finite; the other cases, the summary and the report were still written, and the
   failed case shows what failed and when (for ``twbr sweep``: only with ``--strict``, when
-  a sample failed to integrate; without it such samples are data and the exit code is 0).
+  a sample failed to integrate; without it such samples are data and the exit code is 0);
+- :data:`EXIT_INTERRUPTED` 130: interrupted by Ctrl-C (SIGINT), SIGTERM or SIGHUP, all three
+  alike (:class:`Interrupted`): the temporary files are removed, the previous report is kept
+  (or, when the signal came after the new one was in place, the new one), and one line says
+  which.
 
 A simulation failure outranks a failed check: a run with both exits 3.
 """
@@ -21,6 +25,7 @@ EXIT_OK = 0
 EXIT_CHECK_FAILED = 1
 EXIT_INPUT = 2
 EXIT_SIMULATION_FAILED = 3
+EXIT_INTERRUPTED = 130  # 128 + SIGINT, as shells report a Ctrl-C
 
 
 class TwbrError(Exception):
@@ -48,3 +53,9 @@ class CheckFailed(TwbrError):
     """The run finished and its report was written, but a declared check failed."""
 
     exit_code = EXIT_CHECK_FAILED
+
+
+class Interrupted(TwbrError):
+    """The user interrupted the command (SIGINT, SIGTERM or SIGHUP); the message says what was kept."""
+
+    exit_code = EXIT_INTERRUPTED

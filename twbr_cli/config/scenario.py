@@ -3,7 +3,7 @@
 Format (every key is checked; unknown keys, wrong types and missing fields are errors; the key
 tables, :data:`TOP_TABLE` and those of the kinds, are rendered in ``docs/formats.md``)::
 
-    name: paper-open-loop            # [A-Za-z0-9_.-]+, names the report folder
+    name: paper-open-loop            # [A-Za-z0-9_.-]+ (<= 100, no leading .), names the report folder
     title: ...                       # optional, one line
     description: ...                 # optional
     params:                          # the paper's symbols (Table 5), SI units
@@ -20,7 +20,7 @@ tables, :data:`TOP_TABLE` and those of the kinds, are rendered in ``docs/formats
       initial_potential: 9.78
       initial_total: 67.35
     cases:
-      - id: MM                       # [A-Za-z0-9_.-]+, unique; names trajectory-<id>.csv
+      - id: MM                       # a name as above, unique; names trajectory-<id>.csv
         kind: open_loop              # optional: open_loop (default) | closed_loop | mujoco (below)
         model: modified              # modified | conventional (MM | CM) | mujoco (kind mujoco)
         params: {h: 0.25}            # optional per-case overrides
@@ -58,12 +58,13 @@ from ..analysis.ledger import CLAIMS
 from ..kinds import DEFAULT_KIND, KINDS
 from ..kinds.base import (
     COMMON_CASE_KEYS,
-    NAME_RE,
+    NAME_DOC,
     CaseContext,
     parse_common,
     parse_params,
     parse_settings,
     parse_state,
+    read_name,
 )
 from ..records import Case, Scenario
 from ..schema.located import (
@@ -124,7 +125,7 @@ def _parse_paper(node: Node, problems: Problems) -> tuple[dict[str, float], str,
 
 #: The top level of a scenario file (besides the kinds' sections, e.g. ``controller:``).
 TOP_TABLE: tuple[Key, ...] = (
-    Key("name", "name", doc="`[A-Za-z0-9_.-]+`; names the report folder", required=True),
+    Key("name", "name", doc=f"{NAME_DOC}; names the report folder", required=True),
     Key("title", "string", "the name", "one line, the report's heading"),
     Key("description", "string", doc="shown in the report"),
     Key("params", "mapping", doc="the robot's parameters, the paper's symbols (Table 5), SI units",
@@ -181,7 +182,7 @@ def parse_scenario(text: str, source: str = "<scenario>") -> Scenario:
     if top is None:
         problems.raise_if_any()
     assert top is not None
-    name = read_string(top["name"], problems, pattern=NAME_RE) if "name" in top else None
+    name = read_name(top["name"], problems) if "name" in top else None
     title = read_string(top["title"], problems) if "title" in top else None
     description = read_string(top["description"], problems) if "description" in top else None
     params, base = (None, "")

@@ -57,7 +57,6 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
-import re
 from pathlib import Path
 from typing import Any
 
@@ -67,6 +66,7 @@ from ..dynamics.params import PARAM_KEYS
 from ..dynamics.state import STATE_LABELS, Idx
 from ..errors import InputError
 from ..kinds import kind_of
+from ..kinds.base import NAME_DOC, read_name
 from ..records import Case, Simulation, SweepSpec
 from ..schema.located import (
     Node,
@@ -86,8 +86,6 @@ from ..sim.settings import IntegrationSettings
 from .sampling import DISTRIBUTION_TABLE, LOG_KEYS_TABLE, RANGE_KEYS_TABLE, _draw, _parse_dist, _parse_values
 from .scenario import load_scenario
 
-NAME_RE = re.compile(r"^[A-Za-z0-9_.-]+$")
-
 SETTING_KEYS = tuple(f.name for f in dataclasses.fields(IntegrationSettings))
 
 PATHS = ("batch", "single")
@@ -95,7 +93,7 @@ PATHS = ("batch", "single")
 _SIM = Simulation()
 
 TOP_TABLE: tuple[Key, ...] = (
-    Key("name", "name", doc="`[A-Za-z0-9_.-]+`; names the output folder `DIR/<name>/`", required=True),
+    Key("name", "name", doc=f"{NAME_DOC}; names the output folder `DIR/<name>/`", required=True),
     Key("title", "string", "the name", "one line, the report's heading"),
     Key("description", "string", doc="shown in the report"),
     Key("base", "file name", doc="the base scenario file, relative to the sweep file", required=True),
@@ -262,7 +260,7 @@ def _load_base_into(top: dict[str, Node], folder: Path, problems: Problems) -> t
     """The base case named by ``base:`` and ``case:``; the base scenario's problems, if any, are
     added as its own lines after one line naming the sweep key that pointed there."""
     base_file = read_string(top["base"], problems) if "base" in top else None
-    case_id = read_string(top["case"], problems, pattern=NAME_RE) if "case" in top else None
+    case_id = read_name(top["case"], problems) if "case" in top else None
     base_path = folder / (base_file or "")
     if base_file is None or case_id is None:
         return None, "", base_path
@@ -293,7 +291,7 @@ def parse_sweep(text: str, source: str, folder: Path) -> SweepSpec:
     if top is None:
         problems.raise_if_any()
     assert top is not None
-    name = read_string(top["name"], problems, pattern=NAME_RE) if "name" in top else None
+    name = read_name(top["name"], problems) if "name" in top else None
     title = read_string(top["title"], problems) if "title" in top else None
     description = read_string(top["description"], problems) if "description" in top else None
     base, base_text, base_path = _load_base_into(top, folder, problems)

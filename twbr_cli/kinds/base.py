@@ -28,7 +28,40 @@ from ..sim.metrics import contact_summary, energy_summary
 from ..sim.settings import SOLVER_METHODS, IntegrationSettings, SimulationError, Trajectory
 from ..sim.wheels import wheel_angles
 
-NAME_RE = re.compile(r"^[A-Za-z0-9_.-]+$")
+#: What a name (a scenario's, a sweep's, a case id) may hold, matched against the whole string
+#: (``fullmatch``: ``$`` would let a final newline through).
+NAME_RE = re.compile(r"[A-Za-z0-9_.-]+")
+#: The longest name: names make file names (``trajectory-<id>.csv``, ``.<name>.tmp-<pid>-<hex>``,
+#: ``<name>-<id>.gif`` of ``twbr animate``, at most 2 * 100 + 5 characters), which file systems
+#: cap at 255 bytes.
+NAME_MAX = 100
+#: How :data:`NAME_RE` and :data:`NAME_MAX` read in the format reference.
+NAME_DOC = "`[A-Za-z0-9_.-]+`, at most 100 characters, not starting with `.`"
+
+
+def name_problem(value: str) -> str | None:
+    """Why ``value`` is not a name (:data:`NAME_RE`, :data:`NAME_MAX`), or None."""
+    if not NAME_RE.fullmatch(value):
+        return f"must match {NAME_RE.pattern} (the whole of it), got {value!r}"
+    if value in (".", ".."):
+        return f"must not be {value!r} (it names a folder)"
+    if value.startswith("."):
+        return f"must not start with '.' (twbr's temporary files do), got {value!r}"
+    if len(value) > NAME_MAX:
+        return f"must be at most {NAME_MAX} characters (it names files), got {len(value)}"
+    return None
+
+
+def read_name(node: Node, problems: Problems) -> str | None:
+    """A name (of a scenario, a sweep or a case): a string, :func:`name_problem` says what else."""
+    value = read_string(node, problems)
+    if value is None:
+        return None
+    problem = name_problem(value)
+    if problem is not None:
+        problems.add(node, node.path, problem)
+        return None
+    return value
 
 #: Columns every trajectory CSV starts with: time, the state, then energies (SI units).
 CSV_COLUMNS: tuple[str, ...] = ("t", *STATE_LABELS, "kinetic", "potential", "energy")
@@ -158,7 +191,7 @@ class CaseContext:
 
 #: Keys every case kind accepts (``cases[i]``).
 CASE_TABLE: tuple[Key, ...] = (
-    Key("id", "name", doc="`[A-Za-z0-9_.-]+`, unique; names trajectory-<id>.csv", required=True),
+    Key("id", "name", doc=f"{NAME_DOC}, unique; names trajectory-<id>.csv", required=True),
     Key("kind", "string", "open_loop", "the kind of case: open_loop, closed_loop or mujoco (its keys below; "
         "model: mujoco selects mujoco)"),
     Key("model", "string", doc="the plant: modified or conventional (or MM, CM; any case), or mujoco",
@@ -177,7 +210,7 @@ def parse_common(mapping: dict[str, Node], node: Node, problems: Problems,
     """The keys shared by all kinds; None when something is wrong (already reported).
     ``read_plant`` reads ``model`` (default :func:`read_model`; a kind may name its own plant)."""
     ok = True
-    case_id = read_string(mapping["id"], problems, pattern=NAME_RE) if "id" in mapping else None
+    case_id = read_name(mapping["id"], problems) if "id" in mapping else None
     ok &= case_id is not None
     read_plant = read_plant if read_plant is not None else read_model
     model = read_plant(mapping["model"], problems) if "model" in mapping else None

@@ -15,9 +15,10 @@ import subprocess
 from pathlib import Path
 
 from ..config.scenario import load_scenario
-from ..errors import InputError, TwbrError
+from ..errors import InputError, Interrupted, TwbrError
+from ..records import Scenario
 from ..report.player import animation_data, case_styles, frames
-from .files import atomic_write
+from .files import atomic_write, check_output_file
 from .scenario import run_scenario
 
 FORMATS = (".gif", ".mp4")
@@ -40,25 +41,31 @@ def animate_scenario(path: Path | str, case_id: str | None = None, out: Path | s
     ffmpeg = shutil.which("ffmpeg")
     if suffix == ".mp4" and ffmpeg is None:
         raise InputError("--out: an .mp4 needs ffmpeg on PATH, and there is none; write a .gif instead")
-    if not out.parent.is_dir():
-        raise InputError(f"--out: {out.parent}: no such folder")
-    result = run_scenario(scenario)
-    data = animation_data(result.cases, case_styles(result.cases))
-    images = frames(data, size=size)
-    fps = data["fps"]
-    if suffix == ".gif":
-        def write(tmp: Path) -> None:
+    check_output_file(out)  # a regular file or nothing; in a folder that exists
+    try:
+        _animate(scenario, out, suffix, ffmpeg, size)
+    except KeyboardInterrupt:
+        raise Interrupted(f"interrupted: {out} left as it was") from None
+    return out
+
+
+def _animate(scenario: Scenario, out: Path, suffix: str, ffmpeg: str | None, size: int) -> None:
+    def write(tmp: Path) -> None:  # the temporary file exists first: a folder that cannot be
+        result = run_scenario(scenario)  # written is said before the cases run
+        data = animation_data(result.cases, case_styles(result.cases))
+        images = frames(data, size=size)
+        fps = data["fps"]
+        if suffix == ".gif":
             images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
                            duration=max(20, round(1000 / fps)), loop=0, optimize=False)
-    else:
-        def write(tmp: Path) -> None:
-            w, h = images[0].size
-            cmd = [ffmpeg, "-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24",
-                   "-s", f"{w}x{h}", "-r", f"{fps:.6g}", "-i", "-", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2",
-                   "-pix_fmt", "yuv420p", "-f", "mp4", str(tmp)]
-            proc = subprocess.run(cmd, input=b"".join(im.tobytes() for im in images), capture_output=True)
-            if proc.returncode != 0:
-                last = proc.stderr.decode(errors="replace").strip().splitlines()[-1:]
-                raise TwbrError(f"ffmpeg failed: {' '.join(last) or proc.returncode}")
+            return
+        w, h = images[0].size
+        cmd = [str(ffmpeg), "-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24",
+               "-s", f"{w}x{h}", "-r", f"{fps:.6g}", "-i", "-", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2",
+               "-pix_fmt", "yuv420p", "-f", "mp4", str(tmp)]
+        proc = subprocess.run(cmd, input=b"".join(im.tobytes() for im in images), capture_output=True)
+        if proc.returncode != 0:
+            last = proc.stderr.decode(errors="replace").strip().splitlines()[-1:]
+            raise TwbrError(f"ffmpeg failed: {' '.join(last) or proc.returncode}")
+
     atomic_write(out, write)
-    return out

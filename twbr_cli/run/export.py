@@ -9,10 +9,10 @@ from pathlib import Path
 
 from ..config.scenario import load_scenario
 from ..dynamics.torques import Drive
-from ..errors import InputError
+from ..errors import InputError, Interrupted
 from ..kinds.mujoco import MujocoOptions
 from ..sim.mjcf import MujocoSettings, inertia_problems, mjcf_xml
-from .files import write_text
+from .files import check_output_file, write_text
 
 
 def mjcf_of_scenario(path: Path | str, case_id: str | None = None) -> str:
@@ -39,8 +39,16 @@ def mjcf_of_scenario(path: Path | str, case_id: str | None = None) -> str:
 
 
 def export_mjcf(path: Path | str, case_id: str | None = None, out: Path | str | None = None) -> str:
-    """:func:`mjcf_of_scenario`, written to ``out`` atomically when given; returns the text."""
+    """:func:`mjcf_of_scenario`, written to ``out`` atomically when given; returns the text.
+
+    ``out`` must be absent or a regular file (replaced), in a folder that exists: a folder, a
+    symlink (never written through) or a device is an :class:`InputError`, checked first."""
+    if out is not None:
+        check_output_file(out, "--output")
     text = mjcf_of_scenario(path, case_id)
     if out is not None:
-        write_text(out, text)
+        try:
+            write_text(out, text)
+        except KeyboardInterrupt:
+            raise Interrupted(f"interrupted: {out} left as it was") from None
     return text

@@ -6,6 +6,11 @@ Every writer that puts a report into ``DIR`` (``twbr run``, ``twbr sweep``,
 caller knows (``reproduce-paper``'s, failed studies included), then every other
 ``DIR/<name>/summary.json``, studies and sweeps told apart by their keys. The paper ledger is
 the one given, else ``DIR/ledger.json`` when a ``reproduce-paper`` left one there.
+
+``DIR/index.html`` (and ``DIR/ledger.json``) are replaced only when twbr wrote them
+(:func:`check_index`: the page's ``<meta name="generator" content="twbr">``, or an older
+twbr's title; the ledger's keys); any other file of that name is an :class:`InputError`
+found before any work. Hidden folders (twbr's temporary ones among them) are not listed.
 """
 
 from __future__ import annotations
@@ -15,9 +20,47 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from ..errors import InputError
 from ..records import IndexEntry
 from ..report.index import render_index
-from .files import write_text
+from .files import check_output_file, write_text
+
+#: How twbr's index page is recognised: its generator tag, or the title older twbr versions
+#: wrote (before the tag).
+_INDEX_SIGNS = ('<meta name="generator" content="twbr">', "<title>twbr · the paper, reproduced</title>")
+
+
+def _ours(path: Path, is_ours: Any) -> bool:
+    try:
+        with open(path, "rb") as f:
+            head = f.read(1 << 16)
+    except OSError:
+        return False
+    return bool(is_ours(head.decode("utf-8", errors="replace")))
+
+
+def _is_index(text: str) -> bool:
+    return any(sign in text[:4096] for sign in _INDEX_SIGNS)
+
+
+def _is_ledger(text: str) -> bool:
+    head = text.lstrip()[:200]
+    return head.startswith("{") and '"schema"' in head and '"claims"' in head
+
+
+def check_index(out: Path | str, ledger: bool = False) -> None:
+    """Raise :class:`InputError` unless ``out/index.html`` (and with ``ledger``,
+    ``out/ledger.json``) is absent or a regular file twbr wrote."""
+    out = Path(out)
+    files = [("index.html", _is_index)] + ([("ledger.json", _is_ledger)] if ledger else [])
+    for name, is_ours in files:
+        path = out / name
+        if not out.is_dir():
+            return  # nothing there yet (output_folder says when ``out`` is not a folder)
+        check_output_file(path, "--out")
+        if path.is_file() and not path.is_symlink() and not _ours(path, is_ours):
+            raise InputError(f"--out: {path}: exists and is not a file twbr wrote; twbr replaces only "
+                             "its own: move it away or choose another --out")
 
 
 def entry_from_summary(folder: Path) -> IndexEntry | None:
@@ -46,7 +89,8 @@ def index_entries(out: Path | str, known: Sequence[IndexEntry] = ()) -> list[Ind
     out = Path(out)
     entries = list(known)
     names = {e.name for e in entries}
-    for folder in sorted(p for p in out.iterdir() if p.is_dir()) if out.is_dir() else []:
+    for folder in sorted(p for p in out.iterdir() if p.is_dir() and not p.name.startswith(".")) \
+            if out.is_dir() else []:
         e = entry_from_summary(folder)
         if e is not None and e.name not in names:
             entries.append(e)
@@ -63,6 +107,7 @@ def write_index(out: Path | str, known: Sequence[IndexEntry] = (),
             ledger = json.loads((out / "ledger.json").read_text(encoding="utf-8"))
         except ValueError:
             ledger = None
+    check_index(out)
     path = out / "index.html"
     write_text(path, render_index(index_entries(out, known), ledger))
     return path

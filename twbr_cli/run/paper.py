@@ -15,10 +15,10 @@ from typing import Any
 
 from ..analysis import ledger
 from ..config.scenario import load_scenario
-from ..errors import InputError, TwbrError
+from ..errors import InputError, Interrupted, TwbrError
 from ..records import Case, CaseResult, IndexEntry, ScenarioResult
-from .files import json_safe, write_text
-from .index import entry_from_summary, write_index
+from .files import check_replaceable, json_safe, output_folder, write_text
+from .index import check_index, entry_from_summary, write_index
 from .scenario import run_scenario_file
 
 #: Studies beyond the paper that reproduce-paper runs, each with the module it needs.
@@ -33,11 +33,15 @@ def reproduce_paper(scenarios_dir: Path | str, out: Path | str = "reports",
     """Run every ``scenarios_dir/paper-*.yaml`` and write ``out/index.html``; True if all passed.
 
     Every file is validated before anything runs (a bad file: :class:`InputError`, nothing
-    written). A scenario whose simulation fails is listed as failed with its error, and the
-    others still run. The index reads each report's ``summary.json``, whatever kind of study
-    it is. ``on_study`` receives each study's result as it is written, ``on_case_start`` and
-    ``on_case`` each case as it starts and ends (:func:`run_scenario_file`), and ``say`` each
-    other line of progress (the CLI prints them).
+    written), and so is every path it will write (``out/<name>`` of each study,
+    ``out/index.html``, ``out/ledger.json``: absent or twbr's; ``out`` a folder that can be
+    written). An interruption (Ctrl-C, SIGTERM, SIGHUP) is :class:`Interrupted`, saying which
+    studies were written and what is under the interrupted one's name. A scenario whose
+    simulation fails is listed as failed with its error, and the others still run. The index
+    reads each report's ``summary.json``, whatever kind of study it is. ``on_study`` receives
+    each study's result as it is written, ``on_case_start`` and ``on_case`` each case as it
+    starts and ends (:func:`run_scenario_file`), and ``say`` each other line of progress (the
+    CLI prints them).
     """
     scenarios_dir, out = Path(scenarios_dir), Path(out)
     files = sorted(scenarios_dir.glob("paper-*.yaml"), key=lambda f: f.stem)
@@ -51,13 +55,31 @@ def reproduce_paper(scenarios_dir: Path | str, out: Path | str = "reports",
             else:
                 files.append(scenarios_dir / name)
     problems: list[str] = []
+    names = []
     for f in files:
         try:
-            load_scenario(f)
+            names.append(load_scenario(f).name)
         except InputError as err:
             problems.extend(err.problems)
     if problems:
         raise InputError(problems)
+    done: list[str] = []
+    try:
+        with output_folder(out):
+            for name in names:
+                check_replaceable(out / name)
+            check_index(out, ledger=True)
+            return _run_all(files, out, done, say, on_study, on_case, on_case_start)
+    except (KeyboardInterrupt, Interrupted) as err:
+        what = str(err) if isinstance(err, Interrupted) else "interrupted"
+        written = f"studies written before: {', '.join(done)}" if done else "no study written"
+        raise Interrupted(f"{what}; {written}; {out / 'index.html'} and ledger.json not updated") from None
+
+
+def _run_all(files: list[Path], out: Path, done: list[str], say: Callable[[str], None],
+             on_study: Callable[[ScenarioResult], None] | None,
+             on_case: Callable[[CaseResult], None] | None,
+             on_case_start: Callable[[Case, int, int], None] | None) -> bool:
     entries: list[IndexEntry] = []
     records: dict[str, dict[str, Any]] = {}
     for f in files:
@@ -65,12 +87,15 @@ def reproduce_paper(scenarios_dir: Path | str, out: Path | str = "reports",
             res = run_scenario_file(f, out, on_case=on_case, on_case_start=on_case_start)
             if on_study is not None:
                 on_study(res)
+        except Interrupted:
+            raise  # said once, for the whole command, by the caller
         except TwbrError as err:
             say(f"error: {err}")
             name = load_scenario(f).name
             entries.append(IndexEntry(name=name, title=name, href="", passed=False, error=str(err)))
             continue
         name = res.scenario.name
+        done.append(name)
         entry = entry_from_summary(out / name)
         if entry is not None:
             entries.append(entry)
@@ -80,10 +105,8 @@ def reproduce_paper(scenarios_dir: Path | str, out: Path | str = "reports",
     if derived is not None:
         records[ledger.DERIVE] = derived
     book = ledger.ledger(records, hrefs={e.name: e.href for e in entries if e.href})
-    out.mkdir(parents=True, exist_ok=True)
     write_text(out / "ledger.json", json.dumps(json_safe(book), indent=2) + "\n")
     write_index(out, entries, book)
     say(f"ledger: {out / 'ledger.json'} ({', '.join(f'{n} {s}' for s, n in book['counts'].items() if n)})")
     say(f"index: {out / 'index.html'}")
     return all(e.passed for e in entries)
-

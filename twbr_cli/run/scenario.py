@@ -2,8 +2,12 @@
 
 :func:`run_scenario` computes (no I/O; each case by its kind, :data:`twbr_cli.kinds.KINDS`);
 :func:`write_outputs` writes ``DIR/<name>/`` (``index.html``, ``summary.json``,
-``trajectory-<case id>.csv``) through :func:`twbr_cli.run.files.atomic_folder`, so a failed
-or interrupted run keeps the previous report; :func:`run_scenario_file` does both.
+``trajectory-<case id>.csv`` and the marker ``.twbr-report``) through
+:func:`twbr_cli.run.files.report_folder`, so a failed or interrupted run keeps the previous
+report; :func:`run_scenario_file` does both, checking before the first case runs that the
+report folder and ``DIR/index.html`` may be replaced (twbr's own, :mod:`twbr_cli.run.files`)
+and that ``DIR`` can be written, and turning an interruption (Ctrl-C, SIGTERM, SIGHUP) into
+:class:`twbr_cli.errors.Interrupted`, whose line says what was kept.
 """
 
 from __future__ import annotations
@@ -19,14 +23,15 @@ import numpy as np
 from ..analysis.paper import paper_comparison
 from ..config.scenario import load_scenario
 from ..dynamics.state import STATE_LABELS
+from ..errors import Interrupted
 from ..kinds import DEFAULT_KIND, KINDS, kind_of
 from ..kinds.base import CSV_COLUMNS
 from ..records import Case, CaseResult, Scenario, ScenarioResult
 from ..report.common import versions
 from ..sim.settings import IntegrationSettings, SimulationError
 from ..sim.wheels import WHEEL_COLUMNS
-from .files import atomic_folder, json_safe
-from .index import write_index
+from .files import FolderWrite, json_safe, report_folder
+from .index import check_index, write_index
 
 SUMMARY_SCHEMA_VERSION = 1
 
@@ -138,19 +143,26 @@ def render_scenario(result: ScenarioResult, paper_rows: list[dict[str, Any]]) ->
     return KINDS[kind].render(result, paper_rows)
 
 
+def _write_report(result: ScenarioResult, tmp: Path) -> None:
+    """The report's files into ``tmp`` (the temporary folder of :func:`report_folder`)."""
+    for c in result.cases:
+        write_csv(tmp / f"trajectory-{c.case_id}.csv", c)
+    start = time.perf_counter()
+    rows = paper_comparison(result.scenario)
+    html = render_scenario(result, rows)
+    result.seconds["report"] = time.perf_counter() - start
+    (tmp / "index.html").write_text(html, encoding="utf-8")
+    summary = summary_dict(result, rows)
+    (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+
+
 def write_outputs(result: ScenarioResult, out: Path | str) -> Path:
-    """Write ``out/<name>/`` atomically and return it; the previous report survives a failure."""
+    """Write ``out/<name>/`` atomically and return it; the previous report survives a failure.
+    ``out/<name>`` must be absent or twbr's report (else :class:`InputError`, nothing changed)."""
     final = Path(out) / result.scenario.name
-    with atomic_folder(final) as tmp:
-        for c in result.cases:
-            write_csv(tmp / f"trajectory-{c.case_id}.csv", c)
-        start = time.perf_counter()
-        rows = paper_comparison(result.scenario)
-        html = render_scenario(result, rows)
-        result.seconds["report"] = time.perf_counter() - start
-        (tmp / "index.html").write_text(html, encoding="utf-8")
-        summary = summary_dict(result, rows)
-        (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    check_index(out)
+    with report_folder(final, kind="study") as w:
+        _write_report(result, w.path)
     result.out_dir = final
     write_index(out)  # the page links back to it; it lists every report of the folder
     return final
@@ -163,12 +175,25 @@ def run_scenario_file(path: Path | str, out: Path | str = "reports",
 
     Returns the result; ``result.passed`` is False when a declared check failed or a case's
     simulation failed (``result.simulation_failed``); the report is written all the same
-    and shows the failure.
+    and shows the failure. Before the first case runs, ``out/<name>`` and ``out/index.html``
+    must be absent or twbr's and ``out`` writable (else :class:`InputError`, nothing written);
+    a KeyboardInterrupt (Ctrl-C, or SIGTERM/SIGHUP as the CLI maps them) becomes
+    :class:`Interrupted` saying what was kept.
     """
     start = time.perf_counter()
     scenario = load_scenario(path)
-    result = run_scenario(scenario, on_case, on_case_start)
-    result.seconds["simulate"] = sum(c.seconds for c in result.cases)
-    write_outputs(result, out)
+    final = Path(out) / scenario.name
+    check_index(out)
+    w: FolderWrite | None = None
+    try:
+        with report_folder(final, kind="study") as w:
+            result = run_scenario(scenario, on_case, on_case_start)
+            result.seconds["simulate"] = sum(c.seconds for c in result.cases)
+            _write_report(result, w.path)
+        result.out_dir = final
+        write_index(out)  # the page links back to it; it lists every report of the folder
+    except KeyboardInterrupt:
+        kept = w.kept() if w is not None else f"nothing written to {final}"
+        raise Interrupted(f"interrupted: {kept}") from None
     result.seconds["total"] = time.perf_counter() - start
     return result
