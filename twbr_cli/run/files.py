@@ -344,13 +344,13 @@ def clean_leftovers(final: Path | str) -> list[Path]:
             os.rename(newest, final)
     current = _our_link_target(final)
     removed = []
-    for tag, path in found:
+    own_link = re.compile(rf"\.{re.escape(final.name)}\.v-\d+-[A-Za-z0-9_]+")
+    for _tag, path in found:
         st = _lstat(path)
         if st is None or path == current:
             continue
-        if stat.S_ISLNK(st.st_mode):
-            ours = tag == "link" and re.fullmatch(rf"\.{re.escape(final.name)}\.v-\d+-[A-Za-z0-9_]+",
-                                                  os.readlink(path)) is not None
+        if stat.S_ISLNK(st.st_mode):  # a link twbr made: to a ``.<name>.v-*`` beside it
+            ours = own_link.fullmatch(os.readlink(path)) is not None
         else:
             ours = stat.S_ISDIR(st.st_mode) and (_has_marker(path) or _only_report_files(path))
         if ours:
@@ -498,17 +498,37 @@ def _replace_dir(new: Path, final: Path) -> None:
     swap_in(new, final)
 
 
+def _clean_file_leftovers(path: Path) -> None:
+    """Remove the temporary siblings :func:`atomic_write` left for ``path`` when killed: regular
+    files ``.<name>.<pid>-*.tmp`` of a process no longer running."""
+    pattern = re.compile(rf"\.{re.escape(path.name)}\.(\d+)-[A-Za-z0-9_]+\.tmp")
+    try:
+        names = os.listdir(path.parent)
+    except OSError:
+        return
+    for n in names:
+        m = pattern.fullmatch(n)
+        if m and not _running(int(m.group(1))):
+            st = _lstat(path.parent / n)
+            if st is not None and stat.S_ISREG(st.st_mode):
+                with contextlib.suppress(OSError):
+                    os.unlink(path.parent / n)
+
+
 def atomic_write(path: Path | str, write: Callable[[Path], Any], option: str = "--out") -> None:
-    """Call ``write(tmp)`` on a temporary sibling of ``path``, then rename it to ``path``.
+    """Call ``write(tmp)`` on a temporary sibling of ``path`` (``.<name>.<pid>-*.tmp``), then
+    rename it to ``path``.
 
     ``path`` must be absent or a regular file (:func:`check_output_file`: never a folder, a
     device, or a symlink, which is not written through); a folder it cannot be written in is an
-    :class:`InputError`.
+    :class:`InputError`, said before ``write`` runs. Temporary siblings that killed runs left for
+    ``path`` are removed first.
     """
     path = Path(path)
     check_output_file(path, option)
+    _clean_file_leftovers(path)
     try:
-        fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.{os.getpid()}-", suffix=".tmp")
     except OSError as err:
         raise _out_problem(path.parent, err, option) from None
     os.close(fd)
