@@ -552,9 +552,25 @@ def test_the_longest_name_and_id_make_every_file(tmp_path: Path) -> None:
 # ---- 5. killed and interrupted for real (slow)
 
 
-def _start(scenario: Path, out: Path) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "twbr_cli", "run", str(scenario), "--out", str(out), "-q"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+class Run:
+    """``twbr run SCENARIO --out OUT`` in a subprocess (``python -m twbr_cli``: the console entry
+    point, its signal handlers included); stderr kept in a file."""
+
+    def __init__(self, scenario: Path, out: Path) -> None:
+        self.err, self.out = out.parent / "stderr.txt", out.parent / "stdout.txt"
+        with open(self.err, "w") as err, open(self.out, "w") as stdout:
+            self.proc = subprocess.Popen([sys.executable, "-m", "twbr_cli", "run", str(scenario), "--out",
+                                          str(out)], stdout=stdout, stderr=err)
+
+    def wait_for(self, text: str) -> None:
+        while text not in self.err.read_text() and self.proc.poll() is None:
+            time.sleep(0.01)
+
+    def wait(self) -> int:
+        return self.proc.wait()
+
+    def stderr(self) -> str:
+        return self.err.read_text()
 
 
 def _leftovers(out: Path) -> list[str]:
@@ -567,23 +583,22 @@ def test_sigkill_at_random_moments_leaves_a_whole_report(tmp_path: Path) -> None
     each time ``out/tiny`` is the previous report or the new one, whole; the next run cleans."""
     out = tmp_path / "out"
     start = time.perf_counter()
-    proc = _start(tiny(tmp_path, title="v0", t_end=2), out)
-    assert proc.wait() == 0, proc.stderr.read() if proc.stderr else ""
+    run = Run(tiny(tmp_path, title="v0", t_end=2), out)
+    assert run.wait() == 0, run.stderr()
     length = time.perf_counter() - start
     current, rng, seen = "v0", random.Random(13), set()
     for seed in range(12):
         title = f"v{seed + 1}"
         delay = length * (0.15 + 0.95 * rng.random())  # the import, the cases, the report, the swap
-        proc = _start(tiny(tmp_path, title=title, t_end=2), out)
+        run = Run(tiny(tmp_path, title=title, t_end=2), out)
         time.sleep(delay)
-        proc.kill()
-        proc.wait()
+        run.proc.kill()
+        run.wait()
         now = title_of(out / "tiny")
         assert now in (current, title), (seed, delay, now, _leftovers(out))
         seen.add(now == title)
         current = now
-    proc = _start(tiny(tmp_path, title="last", t_end=2), out)
-    assert proc.wait() == 0
+    assert Run(tiny(tmp_path, title="last", t_end=2), out).wait() == 0
     assert title_of(out / "tiny") == "last" and _leftovers(out) == []
     assert seen == {True, False}, "the kills should land both before and after the swap"
 
@@ -591,22 +606,28 @@ def test_sigkill_at_random_moments_leaves_a_whole_report(tmp_path: Path) -> None
 @pytest.mark.slow
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP, signal.SIGINT])
 def test_sigterm_sighup_at_random_moments_keep_the_previous_report(tmp_path: Path, signum: int) -> None:
+    """Each signal while the cases run or the report is drawn: exit 130, one line saying the
+    previous report is kept, and it is, byte for byte, with nothing left beside it."""
     out = tmp_path / "out"
-    proc = _start(tiny(tmp_path, title="v0", t_end=2), out)
+    run = Run(tiny(tmp_path, title="v0", t_end=2), out)
+    run.wait_for("running")
     start = time.perf_counter()
-    assert proc.wait() == 0
-    length = time.perf_counter() - start
-    rng = random.Random(signum)
+    assert run.wait() == 0
+    length = time.perf_counter() - start  # from the first case's start to the end
+    rng, interrupted = random.Random(signum), 0
     for seed in range(3):
         before = snapshot(out / "tiny")
-        proc = _start(tiny(tmp_path, title=f"v{seed + 1}", t_end=2), out)
-        time.sleep(length * (0.3 + 0.5 * rng.random()))  # while the cases run or the report is drawn
-        proc.send_signal(signum)
-        code = proc.wait()
-        err = proc.stderr.read() if proc.stderr else ""
-        if code == 0:  # it finished first
-            continue
-        assert code == EXIT_INTERRUPTED, err
-        assert "Traceback" not in err and err.strip().splitlines()[-1] == (
+        run = Run(tiny(tmp_path, title=f"v{seed + 1}", t_end=2), out)
+        run.wait_for("running")  # the handlers are set by then (the command has started)
+        time.sleep(length * 0.8 * rng.random())
+        run.proc.send_signal(signum)
+        code = run.wait()
+        if code in (0, -signum) and "report: " in run.out.read_text():
+            assert title_of(out / "tiny") == f"v{seed + 1}"  # it finished first (a signal while
+            continue  # the interpreter shuts down, its handlers gone, ends it by the signal)
+        assert code == EXIT_INTERRUPTED, run.stderr()
+        assert "Traceback" not in run.stderr() and run.stderr().strip().splitlines()[-1] == (
             f"error: interrupted: the previous report {out / 'tiny'} is kept")
         assert snapshot(out / "tiny") == before and _leftovers(out) == []
+        interrupted += 1
+    assert interrupted, "no signal landed before the run ended"
