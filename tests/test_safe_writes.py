@@ -186,6 +186,17 @@ def test_an_older_twbr_report_without_marker_is_replaced(tmp_path: Path) -> None
     assert title_of(out / "tiny") == "second"
 
 
+def test_an_older_twbr_sweep_report_is_recognised(tmp_path: Path) -> None:
+    folder = tmp_path / "sw"
+    folder.mkdir()
+    for name in ("index.html", "results.csv", "sweep.yaml"):
+        (folder / name).write_text("x")
+    (folder / "summary.json").write_text(json.dumps({"sweep": "sw", "samples": 4, "digest": "ab"}))
+    assert files.is_twbr_report(folder)
+    (folder / "summary.json").write_text(json.dumps({"sweep": "sw"}))  # not what twbr writes
+    assert not files.is_twbr_report(folder)
+
+
 def test_a_user_file_in_an_old_report_makes_it_not_ours(tmp_path: Path) -> None:
     """Without the marker only a report's own files count; with it, the folder is twbr's."""
     old = fake_report(tmp_path / "r", "x", marker=False)

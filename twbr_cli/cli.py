@@ -130,7 +130,8 @@ def run(
     """Integrate a scenario's cases, check energy, and write an HTML report.
 
     Exit codes: 0 every check passed; 1 a declared check failed; 2 bad input (nothing
-    written); 3 a case's simulation failed (the other cases and the report are written).
+    written); 3 a case's simulation failed (the other cases and the report are written);
+    130 interrupted (Ctrl-C, SIGTERM, SIGHUP: the previous report is kept).
     """
     from .run.scenario import run_scenario_file
 

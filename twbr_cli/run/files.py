@@ -8,7 +8,7 @@ Policy (one for every output):
   (``.twbr-report``, a small JSON: tool, version, kind) from the moment its temporary folder
   is made. ``DIR/<name>`` is replaced only when it is such a folder (:func:`is_twbr_report`),
   or a folder an older twbr wrote (no marker: only regular files named as a report's are, among
-  them ``summary.json`` naming twbr and ``index.html``). Anything else there (a regular file,
+  them ``index.html`` and a ``summary.json`` of twbr's). Anything else there (a regular file,
   the scenario file itself, a folder without the marker, a device, a symlink twbr did not make)
   is an :class:`~twbr_cli.errors.InputError` naming the path, before any work, nothing changed.
   A symlinked ``DIR/<name>`` is *refused*, never followed: its target is someone's folder.
@@ -112,7 +112,8 @@ def _only_report_files(folder: Path) -> bool:
 
 def _legacy_report(folder: Path) -> bool:
     """A report folder an older twbr wrote (no marker): only a report's files, among them an
-    ``index.html`` and a ``summary.json`` whose ``versions.twbr`` names twbr."""
+    ``index.html`` and a ``summary.json`` of twbr's (a study's names twbr in ``versions``; a
+    sweep's has ``sweep``, ``samples`` and ``digest``)."""
     if not (_only_report_files(folder) and (folder / "index.html").is_file()):
         return False
     try:
@@ -121,8 +122,12 @@ def _legacy_report(folder: Path) -> bool:
         summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return False
-    return (isinstance(summary, dict) and isinstance(summary.get("versions"), dict)
-            and "twbr" in summary["versions"] and ("scenario" in summary or "sweep" in summary))
+    if not isinstance(summary, dict):
+        return False
+    versions = summary.get("versions")
+    study = "scenario" in summary and isinstance(versions, dict) and "twbr" in versions
+    sweep = "sweep" in summary and "samples" in summary and "digest" in summary
+    return study or sweep
 
 
 def _our_link_target(link: Path, name: str | None = None) -> Path | None:

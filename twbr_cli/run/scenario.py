@@ -183,9 +183,9 @@ def run_scenario_file(path: Path | str, out: Path | str = "reports",
     start = time.perf_counter()
     scenario = load_scenario(path)
     final = Path(out) / scenario.name
-    check_index(out)
     w: FolderWrite | None = None
     try:
+        check_index(out)
         with report_folder(final, kind="study") as w:
             result = run_scenario(scenario, on_case, on_case_start)
             result.seconds["simulate"] = sum(c.seconds for c in result.cases)
@@ -193,7 +193,7 @@ def run_scenario_file(path: Path | str, out: Path | str = "reports",
         result.out_dir = final
         write_index(out)  # the page links back to it; it lists every report of the folder
     except KeyboardInterrupt:
-        kept = w.kept() if w is not None else f"nothing written to {final}"
+        kept = w.kept() if w is not None else FolderWrite(final, final, final.exists()).kept()
         raise Interrupted(f"interrupted: {kept}") from None
     result.seconds["total"] = time.perf_counter() - start
     return result
