@@ -16,6 +16,7 @@ terminal and ``NO_COLOR`` is unset or empty (https://no-color.org).
 from __future__ import annotations
 
 import os
+import signal
 import sys
 from enum import Enum
 from pathlib import Path
@@ -129,7 +130,8 @@ def run(
     """Integrate a scenario's cases, check energy, and write an HTML report.
 
     Exit codes: 0 every check passed; 1 a declared check failed; 2 bad input (nothing
-    written); 3 a case's simulation failed (the other cases and the report are written).
+    written); 3 a case's simulation failed (the other cases and the report are written);
+    130 interrupted (Ctrl-C, SIGTERM, SIGHUP: the previous report is kept).
     """
     from .run.scenario import run_scenario_file
 
@@ -488,6 +490,20 @@ class _SweepBar:
             self.bar.stop()
 
 
+def _interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
+def handle_signals() -> None:
+    """SIGTERM and SIGHUP stop a command as Ctrl-C (SIGINT) does: the run layer removes its
+    temporary files, keeps the previous report and says so in one line, exit code
+    :data:`twbr_cli.errors.EXIT_INTERRUPTED`."""
+    for name in ("SIGTERM", "SIGHUP"):
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), _interrupt)
+
+
 def main() -> None:
     """Console-script entry point."""
+    handle_signals()
     app()
