@@ -23,6 +23,7 @@ import pytest
 from typer.testing import CliRunner
 
 from twbr_cli.cli import app
+from twbr_cli.errors import EXIT_INTERRUPTED
 from twbr_cli.run import chunks as run_chunks
 from twbr_cli.run import sweep as run_sweep
 from twbr_cli.run.executor import Interruptions, interrupted_by
@@ -222,15 +223,14 @@ def default_sigint():
     signal.signal(signal.SIGINT, previous)
 
 
-@pytest.mark.parametrize(("sig", "code"), [(signal.SIGTERM, 143), (signal.SIGHUP, 129), (signal.SIGINT, 130)])
-def test_stop_signals_end_like_ctrl_c(folder: Path, monkeypatch, default_sigint, sig: int, code: int) -> None:
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP, signal.SIGINT])
+def test_stop_signals_end_like_ctrl_c(folder: Path, monkeypatch, default_sigint, sig: int) -> None:
     before = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGHUP, signal.SIGINT)}
     _interrupt_after(monkeypatch, 2, sig)
     res = CliRunner().invoke(app, ["sweep", str(folder / "grid.yaml"), "--out", str(folder / "out"),
                                    "--workers", "1"])
-    name = "" if sig == signal.SIGINT else f" ({signal.Signals(sig).name})"
-    assert res.exit_code == code, res.output
-    assert res.stderr.splitlines()[-1] == (f"error: interrupted{name}: 2 of 3 chunks kept in "
+    assert res.exit_code == EXIT_INTERRUPTED, res.output
+    assert res.stderr.splitlines()[-1] == (f"error: interrupted: 2 of 3 chunks kept in "
                                            f"{folder / 'out' / '.grid.partial'}; run the same command to resume")
     assert {s: signal.getsignal(s) for s in before} == before, "the handlers are restored"
     monkeypatch.undo()
@@ -252,7 +252,7 @@ def test_an_interrupt_a_compiled_kernel_wrapped_ends_in_the_resume_message(folde
     _interrupt_after(monkeypatch, 1, wrapped)
     with pytest.raises(run_sweep.Interrupted, match="1 of 3 chunks kept") as err:
         run_sweep.run_sweep_file(folder / "grid.yaml", folder / "out", workers=1)
-    assert err.value.exit_code == 130
+    assert err.value.exit_code == EXIT_INTERRUPTED
 
 
 def test_a_real_error_is_not_an_interruption(folder: Path, monkeypatch) -> None:
@@ -390,15 +390,11 @@ def _kept(out: Path) -> int:
         return 0
 
 
-def _handles_stops(pid: int) -> bool:
-    """Whether the sweep's handlers are in place in process ``pid`` (it catches SIGTERM: the
-    sweep's :class:`Interruptions`, /proc/PID/status ``SigCgt``)."""
-    try:
-        status = Path(f"/proc/{pid}/status").read_text()
-    except OSError:
-        return False
-    mask = next((int(ln.split()[1], 16) for ln in status.splitlines() if ln.startswith("SigCgt:")), 0)
-    return bool(mask >> (signal.SIGTERM - 1) & 1)
+def _sweeping(out: Path, pid: int) -> bool:
+    """Whether process ``pid`` is in the sweep proper, its stop handlers in place: between the
+    report's temporary folder ``.kill.tmp-<pid>-*`` made (:func:`twbr_cli.run.files.report_folder`,
+    inside them) and its swap into place."""
+    return any(out.glob(f".kill.tmp-{pid}-*"))
 
 
 def _wait(proc: subprocess.Popen, until) -> None:
@@ -410,14 +406,12 @@ def _wait(proc: subprocess.Popen, until) -> None:
 def reference(kill_folder: Path) -> tuple[bytes, float, float]:
     """The uninterrupted run's results.csv, how long the command took and how long the sweep
     proper (its stop handlers in place) lasted [s]."""
-    if not Path(f"/proc/{os.getpid()}/status").exists():
-        pytest.skip("needs /proc (Linux) to see when the sweep's handlers are in place")
     out = kill_folder / "reference"
     t0 = time.monotonic()
     proc = _popen(_sweep_cmd(kill_folder, out))
-    _wait(proc, lambda: _handles_stops(proc.pid))
+    _wait(proc, lambda: _sweeping(out, proc.pid))
     t1 = time.monotonic()
-    _wait(proc, lambda: not _handles_stops(proc.pid))
+    _wait(proc, lambda: not _sweeping(out, proc.pid))
     t2 = time.monotonic()
     _, err = proc.communicate(timeout=600)
     assert proc.returncode == 0, err
@@ -431,25 +425,25 @@ def _start_and_stop(cmd: list[str], out: Path, sig: int, rng: random.Random, ref
     proper (SIGINT to the process group as a terminal's Ctrl-C, SIGTERM to the process).
     Returns the ended process, its descendants just before the signal, its stderr.
 
-    SIGINT and SIGTERM are sent only while the sweep's handlers are in place: Python's start-up
-    (imports) and the CLI's last lines are not the sweep's to handle."""
+    SIGINT and SIGTERM are sent only while the sweep proper runs: Python's start-up (imports)
+    and the CLI's last lines are not the sweep's to handle."""
     _, whole, sweep = reference
     proc = _popen(cmd)
     if rng.random() < 0.5:
         target = rng.randrange(0, N_KILL_CHUNKS)
         if sig != signal.SIGKILL:
-            _wait(proc, lambda: _handles_stops(proc.pid))
+            _wait(proc, lambda: _sweeping(out, proc.pid))
         _wait(proc, lambda: _kept(out) >= target)
         time.sleep(rng.uniform(0.0, 0.05))
     elif sig == signal.SIGKILL:
         deadline = time.monotonic() + rng.uniform(0.0, whole)
         _wait(proc, lambda: time.monotonic() >= deadline)
     else:
-        _wait(proc, lambda: _handles_stops(proc.pid))
+        _wait(proc, lambda: _sweeping(out, proc.pid))
         deadline = time.monotonic() + rng.uniform(0.0, sweep)
         _wait(proc, lambda: time.monotonic() >= deadline)
     kids = _descendants(proc.pid)
-    if proc.poll() is None and (sig == signal.SIGKILL or _handles_stops(proc.pid)):
+    if proc.poll() is None and (sig == signal.SIGKILL or _sweeping(out, proc.pid)):
         if sig == signal.SIGINT:
             os.killpg(proc.pid, sig)
         else:
@@ -484,8 +478,8 @@ def test_stopped_at_random_moments_the_sweep_resumes_byte_identical(kill_folder:
         if sig == signal.SIGKILL:
             assert proc.returncode in (0, -signal.SIGKILL), err
         elif proc.returncode != 0:  # 0: it finished before the moment came
-            assert proc.returncode == 128 + sig, err
-            assert err.rstrip().endswith("run the same command to resume"), err
+            assert proc.returncode == EXIT_INTERRUPTED, err
+            assert "run the same command to resume" in err.splitlines()[-1], err
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     assert (out / "kill" / "results.csv").read_bytes() == reference[0]
@@ -505,7 +499,7 @@ def test_workers_die_with_the_sweep(kill_folder: Path, sig: int) -> None:
     _, err = proc.communicate(timeout=120)
     _assert_no_worker_left(kids)
     if sig == signal.SIGTERM:
-        assert proc.returncode == 143 and err.rstrip().endswith("run the same command to resume"), err
+        assert proc.returncode == EXIT_INTERRUPTED and err.rstrip().endswith("run the same command to resume"), err
 
 
 @pytest.mark.slow
@@ -518,6 +512,6 @@ def test_ctrl_c_with_one_worker_inside_a_kernel_ends_in_the_resume_message(kill_
     assert proc.poll() is None, "the sweep ended before it could be interrupted: make it longer"
     os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C
     _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err
+    assert proc.returncode == EXIT_INTERRUPTED, err
     assert "Traceback" not in err and "SystemError" not in err, err
     assert err.rstrip().endswith("run the same command to resume"), err

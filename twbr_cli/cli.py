@@ -338,7 +338,8 @@ def sweep(
     Samples that fail to integrate are data (marked failed, their metrics NaN, a closed
     loop's outcome lost). Exit codes: 0 the sweep ran (whatever its samples did); 2 bad
     input (nothing written); 3 with --strict, when a sample failed to integrate (the
-    report is written all the same).
+    report is written all the same); 130 interrupted (Ctrl-C, SIGTERM, SIGHUP): the
+    finished chunks are kept and the same command resumes from them.
     """
     from .run.sweep import run_sweep_file
 

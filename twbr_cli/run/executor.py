@@ -196,13 +196,3 @@ class Interruptions:
         for sig, prev in self._previous.items():
             signal.signal(sig, prev if prev is not None else signal.SIG_DFL)
         self._previous.clear()
-
-    @property
-    def name(self) -> str:
-        """The signal's name (``SIGTERM``), or ``SIGINT`` for a plain ``KeyboardInterrupt``."""
-        return signal.Signals(self.signum).name if self.signum is not None else "SIGINT"
-
-    @property
-    def exit_code(self) -> int:
-        """The shell's convention for a process ended by a signal: 128 + its number."""
-        return 128 + (self.signum if self.signum is not None else signal.SIGINT)

@@ -22,15 +22,17 @@ import numpy as np
 from ..config.sweep import SCALAR_PER_BATCH, base_value, load_sweep
 from ..dynamics import models
 from ..dynamics.state import STATE_LABELS, Idx
-from ..errors import InputError, TwbrError
+from ..errors import InputError, Interrupted, TwbrError
 from ..kinds import kind_of
 from ..records import Case, Simulation, SweepResult, SweepSpec
 from ..report.sweep import render_report
 from ..sim.settings import SimulationError
 from .chunks import ResumeFolder, chunk_identity
 from .executor import Executor, Interruptions, interrupted_by
-from .files import atomic_folder
-from .index import write_index
+from .files import FolderWrite, check_replaceable, report_folder
+from .index import check_index, write_index
+
+__all__ = ["Interrupted", "ResumeWarning", "run_sweep", "run_sweep_file"]  # Interrupted: errors'
 
 
 @dataclass(frozen=True)
@@ -141,17 +143,6 @@ def _warm_up(spec: SweepSpec) -> None:
         kind_of(spec.base).sweep_warm_up(spec.base, spec.simulation.dt, spec.simulation.backend)
 
 
-class Interrupted(TwbrError):
-    """The user interrupted a sweep (Ctrl-C, SIGTERM, SIGHUP); finished chunks are kept for the
-    next run. The exit code is the shell's for the signal (130 for SIGINT, 143 for SIGTERM)."""
-
-    exit_code = 130
-
-    def __init__(self, message: str, exit_code: int = 130) -> None:
-        super().__init__(message)
-        self.exit_code = exit_code
-
-
 class ResumeWarning(UserWarning):
     """A kept chunk could not be used (truncated, corrupt, foreign) and is computed again."""
 
@@ -181,6 +172,8 @@ def run_sweep(spec: SweepSpec, out: Path, scheduler: str | None = None, workers:
               progress: Progress | None = None) -> SweepResult:
     """Run (or resume) a sweep and write ``out/<name>/`` (and its ``compare:`` sweep's folder).
 
+    Before any work: ``out/<name>`` must be absent or twbr's report, a ``.<name>.partial`` there
+    a real folder, the scheduler reachable (else :class:`InputError`, nothing written).
     Finished chunks are kept in ``out/.<name>.partial/`` (:mod:`twbr_cli.run.chunks`) until the
     report is in place. Ctrl-C, SIGTERM and SIGHUP stop the workers and raise
     :class:`Interrupted` saying what was kept; after any end of this process (a SIGKILL
@@ -188,41 +181,54 @@ def run_sweep(spec: SweepSpec, out: Path, scheduler: str | None = None, workers:
     byte for byte, as an uninterrupted run.
     """
     out = Path(out)
+    final = out / spec.name
     resume = ResumeFolder(out, spec.name, spec.digest(), _warner(progress))
     resume.check()  # a planted link or file refused before anything is written
+    check_replaceable(final)
+    check_index(out)
     executor = Executor(scheduler, workers)  # a bad --scheduler / --workers: before anything is written
     chunks = _chunks(spec)
     done: dict[int, dict[str, np.ndarray]] = {}
-    started = False
+    opened = False
+    w: FolderWrite | None = None
     try:
-        with Interruptions() as stop:
+        with Interruptions():
             try:
                 compared = None
                 if spec.compare is not None:
                     compared = compared_table(spec.compare, out, scheduler, workers, progress)
                 t0 = time.perf_counter()  # this sweep's own time (the compared one reports its own)
-                out.mkdir(parents=True, exist_ok=True)
-                with resume:
-                    started = True
+                with report_folder(final, kind="sweep") as w, resume:
+                    opened = True
                     resumed = _compute(spec, chunks, done, resume, executor, progress)
-                    result = _finish(spec, chunks, done, resumed, out, compared, time.perf_counter() - t0)
+                    table, result = _result(spec, chunks, done, resumed, time.perf_counter() - t0, final)
+                    _write_report(spec, table, result, w.path, compared)
+                write_index(out)  # the page links back to it; it lists every report of the folder
                 resume.remove()
             except BaseException as err:
                 executor.close(kill=True)
                 if isinstance(err, TwbrError) or not interrupted_by(err):
                     raise
-                how = "interrupted" if stop.name == "SIGINT" else f"interrupted ({stop.name})"
-                if started:
-                    kept = f"{len(done)} of {len(chunks)} chunks kept in {resume.path}"
-                elif resume.path.is_dir():  # before this run opened it: an earlier run's chunks
-                    kept = f"the chunks of earlier runs kept in {resume.path}"
-                else:
-                    kept = "nothing computed yet"
-                kept += "; run the same command to resume"
-                raise Interrupted(f"{how}: {kept}", stop.exit_code) from None
+                kept = _kept(resume, w, opened, len(done), len(chunks))
+                raise Interrupted(f"interrupted: {kept}") from None
     finally:
         executor.close()
     return result
+
+
+def _kept(resume: ResumeFolder, w: FolderWrite | None, opened: bool, n_done: int, n_chunks: int) -> str:
+    """What an interrupted sweep leaves, in words (the line the CLI prints)."""
+    if w is not None and w.swapped:  # the signal came after the new report was in place
+        resume.remove()
+        return w.kept()
+    if opened:
+        kept = f"{n_done} of {n_chunks} chunks kept in {resume.path}"
+    elif resume.path.is_dir():  # before this run opened it: an earlier run's chunks
+        kept = f"the chunks of earlier runs kept in {resume.path}"
+    else:
+        kept = "nothing computed yet"
+    report = f"; {w.kept()}" if w is not None and w.existed else ""
+    return f"{kept}; run the same command to resume{report}"
 
 
 def _compute(spec: SweepSpec, chunks: list[Chunk], done: dict[int, dict[str, np.ndarray]],
@@ -254,14 +260,11 @@ def _compute(spec: SweepSpec, chunks: list[Chunk], done: dict[int, dict[str, np.
     return resumed
 
 
-def _finish(spec: SweepSpec, chunks: list[Chunk], done: dict[int, dict[str, np.ndarray]],
-            resumed: set[int], out: Path, compared: dict[str, np.ndarray] | None,
-            seconds: float) -> SweepResult:
-    """Assemble the table and write the report folder; the sweep's record."""
-    metrics = _assemble(chunks, done)
-    table = _table(spec, metrics)
+def _result(spec: SweepSpec, chunks: list[Chunk], done: dict[int, dict[str, np.ndarray]],
+            resumed: set[int], seconds: float, folder: Path) -> tuple[dict[str, np.ndarray], SweepResult]:
+    """The table of ``results.csv`` and the sweep's record, from every chunk's metrics."""
+    table = _table(spec, _assemble(chunks, done))
     passed = table["passed"]
-    folder = out / spec.name
     steps = 0
     if spec.simulation.path == "batch":
         t_end = spec.simulation.t_end or spec.base.settings.t_end
@@ -272,8 +275,7 @@ def _finish(spec: SweepSpec, chunks: list[Chunk], done: dict[int, dict[str, np.n
     result = SweepResult(spec.name, folder, spec.n_samples, int(np.sum(passed == 1.0)),
                          int(np.sum(table["failed"])), len(resumed), seconds, steps, list(table),
                          base_values=_base_values(spec))
-    _write_outputs(spec, table, result, out, compared)
-    return result
+    return table, result
 
 
 def compared_table(other: SweepSpec, out: Path, scheduler: str | None = None, workers: int | None = None,
@@ -369,27 +371,26 @@ def write_csv(path: Path | str, table: dict[str, np.ndarray]) -> None:
             fh.write(",".join(cells) + "\n")
 
 
-def _write_outputs(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepResult, out: Path,
-                   compared: dict[str, np.ndarray] | None = None) -> None:
-    with atomic_folder(out / spec.name) as tmp:
-        write_csv(tmp / "results.csv", table)
-        (tmp / "sweep.yaml").write_text(spec.text, encoding="utf-8")
-        summary = {
-            "sweep": spec.name, "title": spec.title, "base": str(spec.base_path), "case": spec.case_id,
-            "samples": spec.n_samples,
-            "passed": result.n_passed, "failed_to_integrate": result.n_failed,
-            "success": {"metric": spec.success[0], "below": spec.success[1]},
-            "varied": list(spec.varied), "simulation": dataclasses.asdict(spec.simulation),
-            "seconds": result.seconds, "rk4_steps": result.rk4_steps,
-            **kind_of(spec.base).sweep_summary(table),
-            "digest": spec.digest(),
-        }
-        if spec.compare is not None and compared is not None:
-            summary["compare"] = {"sweep": spec.compare.name, "samples": spec.compare.n_samples,
-                                  "passed": int(np.sum(compared["passed"] == 1.0))}
-        (tmp / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
-        (tmp / "index.html").write_text(render_report(spec, table, result, compared), encoding="utf-8")
-    write_index(out)  # the page links back to it; it lists every report of the folder
+def _write_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepResult, tmp: Path,
+                  compared: dict[str, np.ndarray] | None = None) -> None:
+    """The report's files into ``tmp`` (the temporary folder of :func:`report_folder`)."""
+    write_csv(tmp / "results.csv", table)
+    (tmp / "sweep.yaml").write_text(spec.text, encoding="utf-8")
+    summary = {
+        "sweep": spec.name, "title": spec.title, "base": str(spec.base_path), "case": spec.case_id,
+        "samples": spec.n_samples,
+        "passed": result.n_passed, "failed_to_integrate": result.n_failed,
+        "success": {"metric": spec.success[0], "below": spec.success[1]},
+        "varied": list(spec.varied), "simulation": dataclasses.asdict(spec.simulation),
+        "seconds": result.seconds, "rk4_steps": result.rk4_steps,
+        **kind_of(spec.base).sweep_summary(table),
+        "digest": spec.digest(),
+    }
+    if spec.compare is not None and compared is not None:
+        summary["compare"] = {"sweep": spec.compare.name, "samples": spec.compare.n_samples,
+                              "passed": int(np.sum(compared["passed"] == 1.0))}
+    (tmp / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
+    (tmp / "index.html").write_text(render_report(spec, table, result, compared), encoding="utf-8")
 
 
 def run_sweep_file(path: Path | str, out: Path | str = "reports", scheduler: str | None = None,
