@@ -261,7 +261,8 @@ def remove_report_dir(path: Path, name: str | None = None) -> None:
 
 
 def _dispose(old: Path, final: Path) -> None:
-    """Rename what was the previous report out of the way (``.<name>.old-*``), then remove it."""
+    """Rename what was the previous report out of the way (``.<name>.del-*``: being removed, never
+    put back), then remove it."""
     aside = _sibling(final, "del")
     os.rename(old, aside)
     remove_report_dir(aside, final.name)
@@ -326,8 +327,9 @@ def clean_leftovers(final: Path | str) -> list[Path]:
     """Remove what killed runs writing ``final`` left beside it; return what was removed.
 
     Only names of :func:`atomic_folder` / :func:`swap_in` (``.<name>.tmp-*``, ``.old-*``,
-    ``.del-*``, ``.v-*``, ``.link-*``, an older twbr's ``.<name>.tmp-*``/``.old-*`` too) whose process is not
-    running and whose content is twbr's (the marker, or nothing but a report's files). When
+    ``.del-*``, ``.v-*``, ``.link-*``; an older twbr's ``.<name>.tmp-*`` and ``.old-*`` too)
+    whose process is not running and whose content is twbr's (the marker, or nothing but a
+    report's files; a symlink: one to ``.<name>.v-*``) are removed. When
     ``final`` is missing and a complete previous report is left as ``.<name>.old-*``, it is put
     back as ``final`` first.
     """
