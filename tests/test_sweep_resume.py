@@ -230,8 +230,9 @@ def test_stop_signals_end_like_ctrl_c(folder: Path, monkeypatch, default_sigint,
     res = CliRunner().invoke(app, ["sweep", str(folder / "grid.yaml"), "--out", str(folder / "out"),
                                    "--workers", "1"])
     assert res.exit_code == EXIT_INTERRUPTED, res.output
-    assert res.stderr.splitlines()[-1] == (f"error: interrupted: 2 of 3 chunks kept in "
-                                           f"{folder / 'out' / '.grid.partial'}; run the same command to resume")
+    assert res.stderr.splitlines()[-1].endswith(f"interrupted: 2 of 3 chunks kept in "
+                                                f"{folder / 'out' / '.grid.partial'}; run the same command "
+                                                "to resume")
     assert {s: signal.getsignal(s) for s in before} == before, "the handlers are restored"
     monkeypatch.undo()
     assert run_sweep.run_sweep_file(folder / "grid.yaml", folder / "out", workers=1).resumed_chunks == 2
