@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from ..dynamics import models
+from ..schema import limits
 from ..schema.located import (
     Node,
     Problems,
@@ -84,7 +85,7 @@ def _parse_values(key: str, node: Node, problems: Problems) -> list[Any] | None:
     if "log" in m:
         read_mapping(node, problems, LOG_KEYS, required=("num",))
         lo_hi = read_list(m["log"], problems, length=2, what="[low, high]")
-        num = read_int(m["num"], problems) if "num" in m else None
+        num = _axis_num(m["num"], problems) if "num" in m else None
         if lo_hi is None:
             return None
         lo, hi = (read_number(v, problems, positive=True) for v in lo_hi)
@@ -99,10 +100,20 @@ def _parse_values(key: str, node: Node, problems: Problems) -> list[Any] | None:
     if not all(k in m for k in RANGE_KEYS):
         return None
     a, b = read_number(m["start"], problems), read_number(m["stop"], problems)
-    num = read_int(m["num"], problems)
+    num = _axis_num(m["num"], problems)
     if a is None or b is None or num is None:
         return None
     return list(np.linspace(a, b, num))
+
+
+def _axis_num(node: Node, problems: Problems) -> int | None:
+    """``num`` of a range, within the ``axis_values`` bound (checked before numpy allocates it)."""
+    num = read_int(node, problems)
+    why = limits.exceeds("axis_values", num) if num is not None else None
+    if why:
+        problems.add(node, node.path, why)
+        return None
+    return num
 
 
 def _parse_dist(node: Node, problems: Problems) -> tuple[str, float, float] | None:

@@ -66,6 +66,7 @@ from ..kinds.base import (
     parse_state,
 )
 from ..records import Case, Scenario
+from ..schema.limits import forced
 from ..schema.located import (
     Node,
     Problems,
@@ -79,6 +80,7 @@ from ..schema.located import (
     read_string,
 )
 from ..schema.reference import Key, names, required_names
+from .bounds import check_case
 
 #: The paper's numbers a ``paper:`` section may list (compared in the "paper vs this run" table).
 PAPER_NUMBERS: tuple[str, ...] = ("initial_kinetic", "initial_potential", "initial_total")
@@ -165,7 +167,7 @@ def _parse_case(node: Node, problems: Problems, ctx: CaseContext) -> Case | None
     return kind.parse(mapping, node, problems, common, ctx)
 
 
-def parse_scenario(text: str, source: str = "<scenario>") -> Scenario:
+def parse_scenario(text: str, source: str = "<scenario>", force: bool | None = None) -> Scenario:
     """Validate scenario text; raise :class:`InputError` listing every problem.
 
     Parameters
@@ -174,7 +176,13 @@ def parse_scenario(text: str, source: str = "<scenario>") -> Scenario:
         The YAML text.
     source : str
         Name used in the messages (usually the file path).
+    force : bool, optional
+        Lift the soft bounds of :mod:`twbr_cli.schema.limits` (``--force``); ``None`` keeps the
+        caller's setting (:func:`twbr_cli.schema.limits.forced`).
     """
+    if force is not None:
+        with forced(force):
+            return parse_scenario(text, source)
     root = compose(text, source)
     problems = Problems(source)
     top = read_mapping(root, problems, _TOP_KEYS + tuple(_SECTIONS), _TOP_REQUIRED)
@@ -210,6 +218,7 @@ def parse_scenario(text: str, source: str = "<scenario>") -> Scenario:
                                  f"duplicate case id {case.id!r} (first on line {seen[case.id]})")
                     continue
                 seen[case.id] = item.line
+                check_case(case, item, root, problems)
                 cases.append(case)
     problems.raise_if_any()
     assert name is not None and params is not None and x0 is not None and settings is not None
@@ -220,6 +229,10 @@ def parse_scenario(text: str, source: str = "<scenario>") -> Scenario:
     )
 
 
-def load_scenario(path: Path | str) -> Scenario:
-    """Read and validate a scenario file (see the module docstring for the format)."""
+def load_scenario(path: Path | str, force: bool | None = None) -> Scenario:
+    """Read and validate a scenario file (see the module docstring for the format); ``force``
+    lifts the soft bounds (as :func:`parse_scenario`)."""
+    if force is not None:
+        with forced(force):
+            return load_scenario(path)
     return parse_scenario(read_file(path), str(path))

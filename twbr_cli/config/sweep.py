@@ -57,6 +57,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import math
 import re
 from pathlib import Path
 from typing import Any
@@ -68,6 +69,7 @@ from ..dynamics.state import STATE_LABELS, Idx
 from ..errors import InputError
 from ..kinds import kind_of
 from ..records import Case, Simulation, SweepSpec
+from ..schema.limits import forced
 from ..schema.located import (
     Node,
     Problems,
@@ -83,6 +85,7 @@ from ..schema.located import (
 from ..schema.reference import Key, Section, names, required_names
 from ..sim import batch
 from ..sim.settings import IntegrationSettings
+from .bounds import check_sweep, check_sweep_steps, sweep_steps_of
 from .sampling import DISTRIBUTION_TABLE, LOG_KEYS_TABLE, RANGE_KEYS_TABLE, _draw, _parse_dist, _parse_values
 from .scenario import load_scenario
 
@@ -349,7 +352,8 @@ def parse_sweep(text: str, source: str, folder: Path) -> SweepSpec:
                     axes.append(vals)
                     varied.append(key)
                     key_nodes[key] = spec
-        if axes and grid is not None and len(axes) == len(grid):
+        if axes and grid is not None and len(axes) == len(grid) and check_sweep(
+                problems, math.prod(len(a) for a in axes), top["grid"], "grid"):
             columns.update(varied)
             grid_shape = tuple(len(a) for a in axes)
             combos = list(itertools.product(*axes))
@@ -421,6 +425,7 @@ def parse_sweep(text: str, source: str, folder: Path) -> SweepSpec:
                 if key in entry and entry[key] not in known and entry[key] not in columns:
                     problems.add(e[key], e[key].path, f"unknown metric {entry[key]!r}")
         _check_periods(base, simulation, samples, problems, top, sim_nodes, key_nodes)
+        _check_work(base, simulation, samples, problems, top, sim_nodes)
     if simulation.path == "batch":
         for k in varied:
             if k.startswith("integration."):
@@ -455,6 +460,8 @@ def _parse_random(node: Node, problems: Problems, base: Case | None, key_ok: Any
         return
     seed = read_int(rnd["seed"], problems, minimum=0) if "seed" in rnd else None
     n = read_int(rnd["samples"], problems) if "samples" in rnd else None
+    if n is not None and not check_sweep(problems, n, rnd["samples"], rnd["samples"].path):
+        n = None
     plan: list[tuple[str, tuple[str, float, float], bool]] = []  # key, distribution, relative
     ok = True
     given = 0
@@ -539,6 +546,28 @@ def _check_periods(base: Case, sim: Simulation, samples: dict[str, np.ndarray], 
         problems.add(node, where, message.replace("{what}", what))
 
 
+def _check_work(base: Case, sim: Simulation, samples: dict[str, np.ndarray], problems: Problems,
+                top: dict[str, Node], sim_nodes: dict[str, Node]) -> None:
+    """The RK4 steps the batch path will take, per sample and in all (single-path samples are
+    each held to the base case's own bounds)."""
+    if sim.path != "batch" or not samples:
+        return
+    n = len(next(iter(samples.values())))
+    t_end = sim.t_end if sim.t_end is not None else base.settings.t_end
+    steps = sweep_steps_of(base, t_end, sim.dt, sim.substeps, samples)
+    order = ("substeps", "t_end", "dt") if sim.substeps > 1 else ("t_end", "dt", "substeps")
+    given = [key for key in order if key in sim_nodes]
+    if given:
+        node, path = sim_nodes[given[0]], f"simulation.{given[0]}"
+    else:
+        path = "grid" if "grid" in top else "random"
+        node = top[path]
+    closed = getattr(base.controller, "rate_hz", None) is not None
+    how = (f"t_end {t_end:g} s * rate_hz * substeps {sim.substeps}" if closed
+           else f"t_end {t_end:g} s / dt {sim.dt:g} s")
+    check_sweep_steps(problems, n, steps, node, path, how)
+
+
 def _parse_compare(top: dict[str, Node], folder: Path, problems: Problems,
                    samples: dict[str, np.ndarray]) -> SweepSpec | None:
     """The sweep named by ``compare:``: it must load, not compare in turn, and draw the same samples."""
@@ -571,7 +600,11 @@ def _parse_compare(top: dict[str, Node], folder: Path, problems: Problems,
     return other
 
 
-def load_sweep(path: Path | str) -> SweepSpec:
-    """Read, validate and sample a sweep file (a missing file or a folder is one clear line)."""
+def load_sweep(path: Path | str, force: bool | None = None) -> SweepSpec:
+    """Read, validate and sample a sweep file (a missing file or a folder is one clear line);
+    ``force`` lifts the soft bounds of :mod:`twbr_cli.schema.limits` (``None``: the caller's)."""
+    if force is not None:
+        with forced(force):
+            return load_sweep(path)
     path = Path(path)
     return parse_sweep(read_file(path, "sweep file"), str(path), path.parent)

@@ -49,8 +49,8 @@ LIMITS: dict[str, Limit] = {lim.name: lim for lim in (
     Limit("steps", "integrator steps per case", 20_000_000, None,
           "the steps a case implies: t_end / max_step (adaptive), t_end * rate_hz * substeps (closed "
           "loop), t_end / timestep (MuJoCo)"),
-    Limit("turns", "turns of the fastest initial rate over the run", 1_000_000, None,
-          "t_end * max(|theta_dot|, |gamma_dot|, |u| / r_w) / 2 pi: an adaptive integrator needs "
+    Limit("turns", "turns of the fastest initial rotation over the run", 1_000_000, None,
+          "t_end * max(|theta_dot|, |gamma_dot|) / 2 pi: an adaptive integrator needs "
           "several steps per turn"),
     Limit("sweep_samples", "samples in a sweep", 2_000_000, 50_000_000,
           "the grid's product or random.samples (a results row each)"),

@@ -286,8 +286,8 @@ def read_mapping(node: Node, problems: Problems, allowed: set[str] | tuple[str, 
     if not isinstance(node.value, dict):
         if not node.path:  # the whole file: say what it is, never quote it (it may be any file)
             what = "a list" if isinstance(node.value, list) else "a single value"
-            problems.add(node, "", f"must be a mapping of keys (name:, ...), got {what}: "
-                         "is this a scenario file?")
+            problems.add(node, "", f"must be a mapping, got {what} (a twbr file is a mapping of keys, "
+                         "name: ...; is this the right file?)")
         else:
             problems.add(node, node.path, f"must be a mapping, got {describe(node.value)}")
         return None
