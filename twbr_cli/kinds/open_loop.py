@@ -65,14 +65,21 @@ class Expectation:
     kind: str
     tolerance: float
 
-    def check(self, max_rel_drift: float, max_rel_work_residual: float | None = None) -> tuple[bool, str]:
-        """``(passed, one-line explanation)``."""
+    def check(self, max_rel_drift: float, max_rel_work_residual: float | None = None,
+              max_abs_drift: float | None = None) -> tuple[bool, str]:
+        """``(passed, one-line explanation)``; a relative drift against ``E0 = 0`` is undefined:
+        the check fails and says so, with the absolute drift (``max_abs_drift`` [J])."""
         if self.kind == "work-energy":
             res = float(max_rel_work_residual if max_rel_work_residual is not None else np.nan)
             ok = bool(res <= self.tolerance)
             rel = "<=" if ok else ">"
             return ok, (f"work-energy: max |E - E0 - W| / |E0| = {res:.3e} {rel} "
                         f"tolerance {self.tolerance:.1e}")
+        if not np.isfinite(max_rel_drift):
+            absolute = "" if max_abs_drift is None else f" (absolute drift {max_abs_drift:.3e} J)"
+            what = "conserved" if self.kind == "conserved" else "not conserved"
+            return False, (f"energy {what}: cannot be checked, E0 = 0 so the relative drift "
+                           f"max |E - E0| / |E0| is undefined{absolute}")
         if self.kind == "conserved":
             ok = max_rel_drift <= self.tolerance
             rel = "<=" if ok else ">"
@@ -162,7 +169,8 @@ class OpenLoop(CaseKind):
                           "max_rel_work_energy_residual": work_energy_residual(result)}
         if case.checks is not None:
             result.checks.append(case.checks.check(result.energy["max_rel_drift"],
-                                                   result.metrics["max_rel_work_energy_residual"]))
+                                                   result.metrics["max_rel_work_energy_residual"],
+                                                   result.energy["max_abs_drift"]))
         return result
 
     def failed(self, case: Case, err: Any, seconds: float) -> CaseResult:
@@ -194,8 +202,9 @@ class OpenLoop(CaseKind):
 
     def describe(self, result: CaseResult) -> str:
         e = result.energy
-        line = (f"{result.case_id:<12} {result.model.short}  E0 = {e['initial_total']:.4f} J, "
-                f"max |E - E0| / E0 = {e['max_rel_drift']:.3e}")
+        drift = (f"max |E - E0| / E0 = {e['max_rel_drift']:.3e}" if np.isfinite(e["max_rel_drift"])
+                 else f"max |E - E0| = {e['max_abs_drift']:.3e} J (E0 = 0: no relative drift)")
+        line = f"{result.case_id:<12} {result.model.short}  E0 = {e['initial_total']:.4f} J, {drift}"
         if _does_work(result.case):
             line += (f", W(t_end) = {result.metrics['work_final']:.4g} J, max |E - E0 - W| / E0 = "
                      f"{result.metrics['max_rel_work_energy_residual']:.3e}")

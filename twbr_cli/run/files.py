@@ -9,6 +9,7 @@ new one is in place.
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import shutil
 import tempfile
@@ -87,12 +88,26 @@ def write_text(path: Path | str, text: str) -> None:
 
 
 def json_safe(value: Any) -> Any:
-    """``value`` for JSON: non-finite floats at any depth become null (a tilt that never
-    settles, a run that diverged)."""
+    """``value`` for strict JSON: a non-finite float at any depth becomes null (a tilt that never
+    settles, a run that diverged), and in a mapping the reason goes beside it as
+    ``"<key>_reason"`` (kept if the mapping already gives one, e.g. ``E0 = 0``)."""
     if isinstance(value, dict):
-        return {k: json_safe(v) for k, v in value.items()}
+        out = {k: json_safe(v) for k, v in value.items()}
+        for k, v in value.items():
+            if _non_finite(v) and isinstance(k, str) and f"{k}_reason" not in value:
+                out[f"{k}_reason"] = f"not a finite number ({float(v)})"
+        return out
     if isinstance(value, (list, tuple)):
         return [json_safe(v) for v in value]
-    if isinstance(value, (float, np.floating)) and not np.isfinite(value):
+    if _non_finite(value):
         return None
     return value
+
+
+def _non_finite(value: Any) -> bool:
+    return isinstance(value, (float, np.floating)) and not np.isfinite(value)
+
+
+def strict_json(value: Any, **kwargs: Any) -> str:
+    """``json.dumps`` of :func:`json_safe` (value) with ``allow_nan=False``: always valid JSON."""
+    return json.dumps(json_safe(value), allow_nan=False, **kwargs)

@@ -17,7 +17,7 @@ from ..analysis import ledger
 from ..config.scenario import load_scenario
 from ..errors import InputError, TwbrError
 from ..records import Case, CaseResult, IndexEntry, ScenarioResult
-from .files import json_safe, write_text
+from .files import strict_json, write_text
 from .index import entry_from_summary, write_index
 from .scenario import run_scenario_file
 
@@ -81,7 +81,7 @@ def reproduce_paper(scenarios_dir: Path | str, out: Path | str = "reports",
         records[ledger.DERIVE] = derived
     book = ledger.ledger(records, hrefs={e.name: e.href for e in entries if e.href})
     out.mkdir(parents=True, exist_ok=True)
-    write_text(out / "ledger.json", json.dumps(json_safe(book), indent=2) + "\n")
+    write_text(out / "ledger.json", strict_json(book, indent=2) + "\n")
     write_index(out, entries, book)
     say(f"ledger: {out / 'ledger.json'} ({', '.join(f'{n} {s}' for s, n in book['counts'].items() if n)})")
     say(f"index: {out / 'index.html'}")

@@ -8,7 +8,6 @@ or interrupted run keeps the previous report; :func:`run_scenario_file` does bot
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -25,7 +24,7 @@ from ..records import Case, CaseResult, Scenario, ScenarioResult
 from ..report.common import versions
 from ..sim.settings import IntegrationSettings, SimulationError
 from ..sim.wheels import WHEEL_COLUMNS
-from .files import atomic_folder, json_safe
+from .files import atomic_folder, json_safe, strict_json
 from .index import write_index
 
 SUMMARY_SCHEMA_VERSION = 1
@@ -150,7 +149,7 @@ def write_outputs(result: ScenarioResult, out: Path | str) -> Path:
         result.seconds["report"] = time.perf_counter() - start
         (tmp / "index.html").write_text(html, encoding="utf-8")
         summary = summary_dict(result, rows)
-        (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+        (tmp / "summary.json").write_text(strict_json(summary, indent=2) + "\n", encoding="utf-8")
     result.out_dir = final
     write_index(out)  # the page links back to it; it lists every report of the folder
     return final

@@ -28,7 +28,7 @@ from ..records import Case, Simulation, SweepResult, SweepSpec
 from ..report.sweep import render_report
 from ..sim.settings import SimulationError
 from .executor import Executor
-from .files import atomic_folder, atomic_write
+from .files import atomic_folder, atomic_write, strict_json
 from .index import write_index
 
 
@@ -350,7 +350,7 @@ def _write_outputs(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepR
         if spec.compare is not None and compared is not None:
             summary["compare"] = {"sweep": spec.compare.name, "samples": spec.compare.n_samples,
                                   "passed": int(np.sum(compared["passed"] == 1.0))}
-        (tmp / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
+        (tmp / "summary.json").write_text(strict_json(summary, indent=2), encoding="utf-8")
         (tmp / "index.html").write_text(render_report(spec, table, result, compared), encoding="utf-8")
     write_index(out)  # the page links back to it; it lists every report of the folder
 

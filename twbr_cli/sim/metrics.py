@@ -201,12 +201,12 @@ def contact_summary(t: np.ndarray, cf: ContactForces) -> dict[str, Any]:
     }
 
 
-def energy_summary(kinetic: np.ndarray, potential: np.ndarray) -> dict[str, float]:
+def energy_summary(kinetic: np.ndarray, potential: np.ndarray) -> dict[str, Any]:
     """Initial energies and the drift ``max |E(t) - E0|`` (absolute [J] and over ``|E0|``)."""
     energy = kinetic + potential
     e0 = float(energy[0])
     drift = float(np.max(np.abs(energy - e0)))
-    return {
+    out: dict[str, Any] = {
         "initial_kinetic": float(kinetic[0]),
         "initial_potential": float(potential[0]),
         "initial_total": e0,
@@ -214,3 +214,7 @@ def energy_summary(kinetic: np.ndarray, potential: np.ndarray) -> dict[str, floa
         "max_abs_drift": drift,
         "max_rel_drift": drift / abs(e0) if e0 != 0 else float("inf"),
     }
+    if e0 == 0:  # a robot hanging at rest: no scale to divide by; say so (summary.json: null + this)
+        out["max_rel_drift_reason"] = ("E0 = 0: relative drift undefined; max_abs_drift is the "
+                                       "absolute drift [J]")
+    return out
