@@ -1,8 +1,12 @@
 """The ``twbr`` command line. Commands forward to library functions; no physics here.
 
-Domain errors (:class:`twbr_cli.errors.TwbrError`) become one line per problem on stderr
-and the error's exit code (:mod:`twbr_cli.errors`: 1 a failed check, 2 bad input, 3 a
-failed simulation).
+One error path (:class:`_OneErrorPath`, the group every command runs under): domain errors
+(:class:`twbr_cli.errors.TwbrError`) become one line per problem on stderr and the error's exit
+code (:mod:`twbr_cli.errors`: 1 a failed check, 2 bad input, 3 a failed simulation); a file
+the system refuses to read or write is one line naming it (4); Ctrl-C one line saying what was
+kept (130); anything else is a bug in twbr, one line (70). No traceback reaches the user;
+``twbr --debug COMMAND ...`` (or ``TWBR_DEBUG=1``) lets one through. ``--force`` lifts the soft
+bounds of :mod:`twbr_cli.schema.limits` for the commands that load a scenario or sweep.
 
 Console habits: ``-h``/``--help``, ``-V``/``--version``, shell completion
 (``--install-completion``, ``--show-completion``). While a study runs, a line on stderr
@@ -21,12 +25,75 @@ from enum import Enum
 from pathlib import Path
 from typing import Annotated, Any
 
+import click
 import typer
+from typer.core import TyperGroup
 
 from . import __version__
-from .errors import EXIT_CHECK_FAILED, EXIT_SIMULATION_FAILED, TwbrError
+from .errors import (
+    EXIT_CHECK_FAILED,
+    EXIT_INTERNAL,
+    EXIT_INTERRUPTED,
+    EXIT_OS_ERROR,
+    EXIT_SIMULATION_FAILED,
+    TwbrError,
+)
+from .schema.limits import forced
+
+#: What an interrupted command kept, said on Ctrl-C (each command sets it before it starts work).
+_KEPT: list[str] = []
+
+
+def _kept(text: str) -> None:
+    _KEPT[:] = [text]
+
+
+class _OneErrorPath(TyperGroup):
+    """Every command runs inside :meth:`invoke`: whatever it raises ends in one line and a code."""
+
+    def invoke(self, ctx: click.Context) -> Any:
+        _KEPT.clear()
+        try:
+            return super().invoke(ctx)
+        except (typer.Exit, click.exceptions.Exit, click.ClickException, click.exceptions.Abort):
+            raise
+        except TwbrError as err:
+            if isinstance(err.exit_code, int) and err.exit_code == EXIT_INTERRUPTED:
+                _say(str(err))
+            else:
+                raise _fail(err) from None
+            raise typer.Exit(EXIT_INTERRUPTED) from None
+        except KeyboardInterrupt:
+            _say("interrupted: " + (_KEPT[0] if _KEPT else "nothing was written"), prefix="")
+            raise typer.Exit(EXIT_INTERRUPTED) from None
+        except Exception as err:
+            if _debug(ctx):
+                raise
+            if isinstance(err, OSError):
+                where = f"{err.filename}: " if err.filename else ""
+                _say(f"{where}{err.strerror or err}")
+                raise typer.Exit(EXIT_OS_ERROR) from None
+            _say(f"internal error ({type(err).__name__}: {_first_line(err)}); this is a bug in twbr: "
+                 "run again with twbr --debug ... for the traceback, and report it")
+            raise typer.Exit(EXIT_INTERNAL) from None
+
+
+def _first_line(err: BaseException) -> str:
+    text = str(err).strip().splitlines()
+    line = text[0] if text else ""
+    return line if len(line) <= 200 else line[:197] + "..."
+
+
+def _say(line: str, prefix: str = "error: ") -> None:
+    typer.echo(f"{prefix}{line}", err=True)
+
+
+def _debug(ctx: click.Context) -> bool:
+    return bool(ctx.params.get("debug")) or os.environ.get("TWBR_DEBUG", "") not in ("", "0")
+
 
 app = typer.Typer(
+    cls=_OneErrorPath,
     add_completion=True,
     no_args_is_help=True,
     context_settings={"help_option_names": ["-h", "--help"]},
@@ -52,6 +119,8 @@ def _root(
         bool | None,
         typer.Option("-V", "--version", callback=_version, is_eager=True, help="Print the version and exit."),
     ] = None,
+    debug: Annotated[bool, typer.Option("--debug", help="Show the traceback of an unexpected error "
+                                        "(also TWBR_DEBUG=1).")] = False,
 ) -> None:
     """twbr: modified vs conventional dynamics of two-wheeled self-balancing robots."""
 
@@ -114,6 +183,8 @@ class Console:
 
 
 Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors; the exit code tells.")]
+Force = Annotated[bool, typer.Option("--force", help="Go past the soft limits on what a file may ask for "
+                                     "(samples, steps, file size; the hard ones stay).")]
 AsJson = Annotated[bool, typer.Option("--json", help="Print the summary as JSON on stdout, nothing else.")]
 
 
@@ -125,6 +196,7 @@ def run(
     ),
     quiet: Quiet = False,
     as_json: AsJson = False,
+    force: Force = False,
 ) -> None:
     """Integrate a scenario's cases, check energy, and write an HTML report.
 
@@ -134,9 +206,11 @@ def run(
     from .run.scenario import run_scenario_file
 
     console = Console(quiet, as_json)
+    _kept(f"no new report was put in place; what {out} held before is as it was")
     try:
-        result = run_scenario_file(scenario, out, on_case=console.case_finished,
-                                   on_case_start=console.case_started)
+        with forced(force):
+            result = run_scenario_file(scenario, out, on_case=console.case_finished,
+                                       on_case_start=console.case_started)
     except TwbrError as err:
         raise _fail(err) from None
     console.study_finished(result)
@@ -161,6 +235,7 @@ def export_mjcf(
     output: Annotated[Path | None, typer.Option("-o", "--output", help="MJCF file to write "
                                                 "(default: standard output).")] = None,
     quiet: Quiet = False,
+    force: Force = False,
 ) -> None:
     """Write the case's robot as a MuJoCo model (MJCF): same parameters, contact settings, start.
 
@@ -168,8 +243,10 @@ def export_mjcf(
     """
     from .run.export import export_mjcf as _export
 
+    _kept("nothing was written")
     try:
-        text = _export(scenario, case, output)
+        with forced(force):
+            text = _export(scenario, case, output)
     except TwbrError as err:
         raise _fail(err) from None
     if output is None:
@@ -189,6 +266,7 @@ def reproduce_paper(
     ),
     quiet: Quiet = False,
     as_json: AsJson = False,
+    force: Force = False,
 ) -> None:
     """Run every paper-*.yaml scenario and write an index (the paper ledger) linking each report.
 
@@ -205,9 +283,12 @@ def reproduce_paper(
         studies.append(r)
         console.study_finished(r)
 
+    _kept(f"the studies finished before it are in place in {out}; the one running was discarded "
+          "(its previous report is as it was)")
     try:
-        ok = _reproduce(folder, out, on_study=on_study, say=console.result,
-                        on_case=console.case_finished, on_case_start=console.case_started)
+        with forced(force):
+            ok = _reproduce(folder, out, on_study=on_study, say=console.result,
+                            on_case=console.case_finished, on_case_start=console.case_started)
     except TwbrError as err:
         raise _fail(err) from None
     ledger_file = out / "ledger.json"
@@ -281,12 +362,15 @@ def animate(
         Path | None,
         typer.Option("--out", help="FILE.gif or FILE.mp4 (MP4 needs ffmpeg); default <name>.gif."),
     ] = None,
+    force: Force = False,
 ) -> None:
     """Run a scenario and write its robot animation (top and side views, one clock) to a file."""
     from .run.animate import animate_scenario
 
+    _kept("no animation file was put in place")
     try:
-        path = animate_scenario(scenario, case, out)
+        with forced(force):
+            path = animate_scenario(scenario, case, out)
     except TwbrError as err:
         raise _fail(err) from None
     typer.echo(f"animation: {path}")
@@ -299,6 +383,7 @@ def linearize(
     about: Annotated[str, typer.Option("--about", help="upright (at rest) or turn (the case's reference).")]
     = "upright",
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of text.")] = False,
+    force: Force = False,
 ) -> None:
     """Linearise a case's model: A, B, eigenvalues, controllability (and an LQR's gain).
 
@@ -311,7 +396,7 @@ def linearize(
     from .config.scenario import load_scenario
 
     try:
-        d = case_linearization(pick_case(load_scenario(scenario), case), about)
+        d = case_linearization(pick_case(load_scenario(scenario, force=force), case), about)
     except TwbrError as err:
         raise _fail(err) from None
     typer.echo(json.dumps(d, indent=2) if as_json else format_linearization(d), nl=as_json)
@@ -330,6 +415,7 @@ def sweep(
     strict: Annotated[
         bool, typer.Option("--strict", help="Exit 3 when a sample failed to integrate.")
     ] = False,
+    force: Force = False,
 ) -> None:
     """Run many cases of one scenario over a grid or random samples, and map the results.
 
@@ -341,9 +427,12 @@ def sweep(
     from .run.sweep import run_sweep_file
 
     console = Console(quiet, as_json)
+    _kept(f"finished chunks are kept under {out} (a .<name>.partial folder); run the same command "
+          "to resume")
     try:
-        result = run_sweep_file(spec, out, scheduler=scheduler, workers=workers,
-                                progress=None if quiet else _SweepBar(spec.stem))
+        with forced(force):
+            result = run_sweep_file(spec, out, scheduler=scheduler, workers=workers,
+                                    progress=None if quiet else _SweepBar(spec.stem))
     except TwbrError as err:
         raise _fail(err) from None
     console.result(describe_sweep(result))

@@ -12,7 +12,16 @@ Exit codes (the same for ``twbr run``, ``twbr reproduce-paper`` and ``twbr sweep
   failed case shows what failed and when (for ``twbr sweep``: only with ``--strict``, when
   a sample failed to integrate; without it such samples are data and the exit code is 0).
 
-A simulation failure outranks a failed check: a run with both exits 3.
+- :data:`EXIT_OS_ERROR` 4: the operating system refused to read or write a file (a full disk,
+  a permission): one line naming the path and the system's reason;
+- :data:`EXIT_INTERNAL` 70: a bug in twbr (one line saying so; ``twbr --debug ...`` shows the
+  traceback to report);
+- :data:`EXIT_INTERRUPTED` 130: interrupted (Ctrl-C); one line says what was kept (the previous
+  report is in place; a sweep keeps its finished chunks to resume).
+
+A simulation failure outranks a failed check: a run with both exits 3. Every failure the user
+can cause ends in one line on stderr (``error: ...``) and one of these codes, never a
+traceback; :data:`EXIT_CODES` is the documented set.
 """
 
 from __future__ import annotations
@@ -21,6 +30,13 @@ EXIT_OK = 0
 EXIT_CHECK_FAILED = 1
 EXIT_INPUT = 2
 EXIT_SIMULATION_FAILED = 3
+EXIT_OS_ERROR = 4
+EXIT_INTERNAL = 70
+EXIT_INTERRUPTED = 130
+
+#: Every exit code twbr returns (click's own usage errors, such as an unknown option, exit 2).
+EXIT_CODES: frozenset[int] = frozenset({EXIT_OK, EXIT_CHECK_FAILED, EXIT_INPUT, EXIT_SIMULATION_FAILED,
+                                        EXIT_OS_ERROR, EXIT_INTERNAL, EXIT_INTERRUPTED})
 
 
 class TwbrError(Exception):
