@@ -210,5 +210,6 @@ def test_mutated_inputs_end_in_one_line(tmp_path_factory: pytest.TempPathFactory
         assert {k: v for k, v in after.items() if k.startswith("previous-report")} == kept
 
     check()
+    print("exit codes of the mutated runs:", {c: codes.count(c) for c in sorted(set(codes))})
     ran = sum(c != EXIT_INPUT for c in codes)
     assert ran >= len(codes) // 10, f"only {ran} of {len(codes)} examples ran end to end: {codes}"

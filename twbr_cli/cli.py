@@ -59,7 +59,7 @@ class _OneErrorPath(TyperGroup):
             raise
         except TwbrError as err:
             if isinstance(err.exit_code, int) and err.exit_code == EXIT_INTERRUPTED:
-                _say(str(err))
+                _say(str(err), prefix="")
             else:
                 raise _fail(err) from None
             raise typer.Exit(EXIT_INTERRUPTED) from None
