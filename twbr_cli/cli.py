@@ -28,6 +28,7 @@ from typing import Annotated, Any
 import click
 import typer
 from typer.core import TyperGroup
+from typer.exceptions import TyperException
 
 from . import __version__
 from .errors import (
@@ -48,6 +49,11 @@ def _kept(text: str) -> None:
     _KEPT[:] = [text]
 
 
+#: What click and typer raise to end a command themselves (typer vendors its own click).
+_CLICK_OWN = (typer.Exit, typer.Abort, TyperException, click.exceptions.Exit, click.ClickException,
+              click.exceptions.Abort)
+
+
 class _OneErrorPath(TyperGroup):
     """Every command runs inside :meth:`invoke`: whatever it raises ends in one line and a code."""
 
@@ -55,7 +61,7 @@ class _OneErrorPath(TyperGroup):
         _KEPT.clear()
         try:
             return super().invoke(ctx)
-        except (typer.Exit, click.exceptions.Exit, click.ClickException, click.exceptions.Abort):
+        except _CLICK_OWN:  # usage errors, --help, typer.Exit: click's own paths, as they were
             raise
         except TwbrError as err:
             if isinstance(err.exit_code, int) and err.exit_code == EXIT_INTERRUPTED:
