@@ -11,12 +11,18 @@ Exit codes (the same for ``twbr run``, ``twbr reproduce-paper`` and ``twbr sweep
   non-finite; the other cases, the summary and the report were still written, and the
   failed case shows what failed and when (for ``twbr sweep``: only with ``--strict``, when
   a sample failed to integrate; without it such samples are data and the exit code is 0);
+- :data:`EXIT_OS_ERROR` 4: the operating system refused to read or write a file (a full disk,
+  a permission): one line naming the path and the system's reason;
+- :data:`EXIT_INTERNAL` 70: a bug in twbr (one line saying so; ``twbr --debug ...`` shows the
+  traceback to report);
 - :data:`EXIT_INTERRUPTED` 130: interrupted by Ctrl-C (SIGINT), SIGTERM or SIGHUP, all three
   alike (:class:`Interrupted`): the temporary files are removed, the previous report is kept
   (or, when the signal came after the new one was in place, the new one), and one line says
-  which.
+  which (a sweep keeps its finished chunks to resume).
 
-A simulation failure outranks a failed check: a run with both exits 3.
+A simulation failure outranks a failed check: a run with both exits 3. Every failure the user
+can cause ends in one line on stderr (``error: ...``) and one of these codes, never a
+traceback; :data:`EXIT_CODES` is the documented set.
 """
 
 from __future__ import annotations
@@ -25,7 +31,13 @@ EXIT_OK = 0
 EXIT_CHECK_FAILED = 1
 EXIT_INPUT = 2
 EXIT_SIMULATION_FAILED = 3
+EXIT_OS_ERROR = 4
+EXIT_INTERNAL = 70
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, as shells report a Ctrl-C
+
+#: Every exit code twbr returns (click's own usage errors, such as an unknown option, exit 2).
+EXIT_CODES: frozenset[int] = frozenset({EXIT_OK, EXIT_CHECK_FAILED, EXIT_INPUT, EXIT_SIMULATION_FAILED,
+                                        EXIT_OS_ERROR, EXIT_INTERNAL, EXIT_INTERRUPTED})
 
 
 class TwbrError(Exception):

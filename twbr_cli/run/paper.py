@@ -17,7 +17,7 @@ from ..analysis import ledger
 from ..config.scenario import load_scenario
 from ..errors import InputError, Interrupted, TwbrError
 from ..records import Case, CaseResult, IndexEntry, ScenarioResult
-from .files import check_replaceable, json_safe, output_folder, write_text
+from .files import check_replaceable, output_folder, strict_json, write_text
 from .index import check_index, entry_from_summary, write_index
 from .scenario import run_scenario_file
 
@@ -105,7 +105,7 @@ def _run_all(files: list[Path], out: Path, done: list[str], say: Callable[[str],
     if derived is not None:
         records[ledger.DERIVE] = derived
     book = ledger.ledger(records, hrefs={e.name: e.href for e in entries if e.href})
-    write_text(out / "ledger.json", json.dumps(json_safe(book), indent=2) + "\n")
+    write_text(out / "ledger.json", strict_json(book, indent=2) + "\n")
     write_index(out, entries, book)
     say(f"ledger: {out / 'ledger.json'} ({', '.join(f'{n} {s}' for s, n in book['counts'].items() if n)})")
     say(f"index: {out / 'index.html'}")

@@ -12,7 +12,6 @@ and that ``DIR`` can be written, and turning an interruption (Ctrl-C, SIGTERM, S
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -30,7 +29,7 @@ from ..records import Case, CaseResult, Scenario, ScenarioResult
 from ..report.common import versions
 from ..sim.settings import IntegrationSettings, SimulationError
 from ..sim.wheels import WHEEL_COLUMNS
-from .files import FolderWrite, json_safe, report_folder
+from .files import FolderWrite, json_safe, report_folder, strict_json
 from .index import check_index, write_index
 
 SUMMARY_SCHEMA_VERSION = 1
@@ -153,7 +152,7 @@ def _write_report(result: ScenarioResult, tmp: Path) -> None:
     result.seconds["report"] = time.perf_counter() - start
     (tmp / "index.html").write_text(html, encoding="utf-8")
     summary = summary_dict(result, rows)
-    (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    (tmp / "summary.json").write_text(strict_json(summary, indent=2) + "\n", encoding="utf-8")
 
 
 def write_outputs(result: ScenarioResult, out: Path | str) -> Path:

@@ -29,7 +29,7 @@ from ..report.sweep import render_report
 from ..sim.settings import SimulationError
 from .chunks import ResumeFolder, chunk_identity
 from .executor import Executor, Interruptions, interrupted_by
-from .files import FolderWrite, check_replaceable, report_folder
+from .files import FolderWrite, check_replaceable, report_folder, strict_json
 from .index import check_index, write_index
 
 __all__ = ["Interrupted", "ResumeWarning", "run_sweep", "run_sweep_file"]  # Interrupted: errors'
@@ -389,7 +389,7 @@ def _write_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepRe
     if spec.compare is not None and compared is not None:
         summary["compare"] = {"sweep": spec.compare.name, "samples": spec.compare.n_samples,
                               "passed": int(np.sum(compared["passed"] == 1.0))}
-    (tmp / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
+    (tmp / "summary.json").write_text(strict_json(summary, indent=2), encoding="utf-8")
     (tmp / "index.html").write_text(render_report(spec, table, result, compared), encoding="utf-8")
 
 
