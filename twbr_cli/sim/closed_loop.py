@@ -14,6 +14,15 @@ Accuracy, measured on the paper's start with 1 ms samples: one RK4 step per samp
 1.0e-10 (order 4); over 2 s of closed loop it is 2e-10 from the ``solve_ivp`` option at 1e-11
 and 2.6x faster (``benchmarks/bench_closed_loop.py``). The work-energy residual of the paper's
 30 s MM run is 1.4e-9 J (sgn) and 9e-12 J (boundary layer) for an energy that grows by 140 J.
+
+Engines
+-------
+The loop below is the readable reference. With ``integrator="rk4"`` and a scalar case (every
+run of ``twbr run``), ``engine="auto"`` runs the same loop compiled
+(:func:`twbr_cli.sim.case_kernels.closed_loop_case`, numba, cached on disk): the reference's
+floating-point operations in its order, so the same numbers bit for bit
+(``tests/test_case_kernels.py``), about 100x faster. Without numba, or for array-valued
+configurations and ``integrator="solve_ivp"``, the numpy loop runs.
 """
 
 from __future__ import annotations
@@ -24,10 +33,10 @@ from typing import Any
 import numpy as np
 
 from ..control.lqr import LqrConfig
-from ..control.sliding_mode import CTRL_STATE_LABELS, ControllerConfig
+from ..control.sliding_mode import CTRL_STATE_LABELS, GAIN_KEYS, ControllerConfig
 from ..dynamics import models
 from ..dynamics.models import Model
-from ..dynamics.params import RobotParams
+from ..dynamics.params import PARAM_KEYS, RobotParams
 from ..dynamics.state import N_STATE
 from .open_loop import integrate
 from .rk4 import rk4_step
@@ -82,6 +91,10 @@ def plant_step(
 
 INTEGRATORS: tuple[str, ...] = ("rk4", "solve_ivp")
 
+#: Engines of the rk4 loop: ``auto`` (compiled when it can), ``numpy`` (the reference),
+#: ``compiled`` (the numba kernel; an error when numba is missing or the case is not scalar).
+ENGINES: tuple[str, ...] = ("auto", "numpy", "compiled")
+
 #: Extra series a closed-loop :class:`Trajectory` carries, at its output samples.
 EXTRA_LABELS: tuple[str, ...] = (
     "tau1", "tau2", "s1", "s2", "s3", "tau_v", "tau_w", "udot_d", "work", "work_energy_residual",
@@ -134,6 +147,7 @@ def simulate_closed_loop(
     *,
     integrator: str = "rk4",
     substeps: int = 1,
+    engine: str = "auto",
 ) -> Trajectory:
     """Digital closed loop: the controller every ``1/rate_hz``, plant integrated in between.
 
@@ -156,6 +170,8 @@ def simulate_closed_loop(
         Fixed-step RK4 (``substeps`` per sample, the default) or one ``solve_ivp`` per sample.
     substeps : int
         RK4 steps per control period.
+    engine : {"auto", "numpy", "compiled"}
+        Who runs the ``rk4`` loop (module docstring, :data:`ENGINES`); the numbers are the same.
 
     Returns
     -------
@@ -179,6 +195,16 @@ def simulate_closed_loop(
         raise ValueError(f"x0 must have shape ({N_STATE},), got {x.shape}")
     check_finite(label, np.zeros(1), x[:, None])
     n_ctrl, out_idx = control_grid(settings, config)
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+    if integrator == "rk4" and engine != "numpy":
+        args = _kernel_arguments(plant_params, config)
+        if args is not None and _numba_available():
+            return _simulate_compiled(plant_model, plant_params, x, config, settings, label, substeps,
+                                      n_ctrl, out_idx, args)
+        if engine == "compiled":
+            why = "numba is not installed" if args is not None else "the case has array-valued settings"
+            raise ValueError(f"engine='compiled' cannot run this case: {why}")
     dt = config.dt
     coupling = plant_model.coupling
     z = config.initial_state(x)
@@ -251,6 +277,69 @@ def simulate_closed_loop(
     extra["abs_work"] = np.array([abs_work])
     return Trajectory(t=settings.sample_times(), states=states, model=plant_model, params=plant_params,
                       extra=extra, nfev=4 * substeps * n_ctrl if integrator == "rk4" else 0)
+
+
+def _numba_available() -> bool:
+    try:
+        import numba  # noqa: F401
+    except ImportError:  # pragma: no cover - numba is a dependency
+        return False
+    return True
+
+
+def _scalar(*values: Any) -> bool:
+    return all(np.ndim(v) == 0 for v in values)
+
+
+def _kernel_arguments(plant_params: RobotParams, config: Controller) -> tuple | None:
+    """The controller's part of the kernel's arguments, or None when the case is not scalar
+    (array-valued parameters, gains or references: the numpy loop broadcasts those)."""
+    params = [getattr(p, k) for p in (plant_params, config.params) for k in PARAM_KEYS]
+    if not _scalar(*params, config.theta_dot_d, config.gamma_d, config.torque_limit):
+        return None
+    limit = math.inf if config.torque_limit is None else float(config.torque_limit)
+    if config.law == "lqr":
+        gain = np.ascontiguousarray(config.gain, dtype=float)
+        if gain.shape != (2, 6) or not _scalar(config.u_d):
+            return None
+        return (1, np.zeros(9), gain, float(config.theta_dot_d), 0.0, 0.0, limit)
+    gains = [getattr(config.gains, k) for k in GAIN_KEYS]
+    if not _scalar(*gains, config.boundary_layer):
+        return None
+    phi = 0.0 if config.boundary_layer is None else float(config.boundary_layer)
+    return (0, np.array(gains, dtype=float), np.zeros((2, 6)), float(config.theta_dot_d),
+            float(config.gamma_d), phi, limit)
+
+
+def _simulate_compiled(plant_model: Model, plant_params: RobotParams, x: np.ndarray, config: Controller,
+                       settings: IntegrationSettings, label: str, substeps: int, n_ctrl: int,
+                       out_idx: np.ndarray, args: tuple) -> Trajectory:
+    """:func:`simulate_closed_loop`'s rk4 loop run by the compiled kernel (same records)."""
+    from . import case_kernels as ck  # numba compiles (or loads its disk cache) at import: only when run
+
+    law, gains, gain, thd_ref, g_ref, phi, limit = args
+    z0 = np.asarray(config.initial_state(x), dtype=float)
+    e0 = float(models.total_energy(x, plant_params))
+    states, rec, summ, j, fail = ck.closed_loop_case(
+        x, z0, ck.model_constants(plant_params), float(plant_model.coupling), law,
+        ck.model_constants(config.params), float(config.model.coupling), gains, gain, thd_ref, g_ref, phi,
+        limit, config.dt, n_ctrl, out_idx.astype(np.int64), int(substeps))
+    extra = {name: rec[i] for i, name in enumerate(ck.RECORD_LABELS)}
+    for i, name in enumerate(ck.ENVELOPE_LABELS):
+        extra[name + "_lo"] = rec[ck.N_REC + 2 * i]
+        extra[name + "_hi"] = rec[ck.N_REC + 2 * i + 1]
+    if fail >= 0:
+        t = fail * config.dt
+        partial = _partial(settings, states, extra, j, plant_model, plant_params, e0)
+        raise SimulationError(f"case {label!r}: state became non-finite at t = {t + config.dt:.6g} s",
+                              t_fail=t + config.dt, trajectory=partial)
+    extra["work_energy_residual"] = models.total_energy(states, plant_params) - e0 - extra["work"]
+    for i, name in enumerate(ck.SUMMARY_LABELS):
+        extra[name] = summ[i:i + 1].copy()
+    envelopes = [f"{n}_{side}" for n in ENVELOPE_LABELS for side in ("lo", "hi")]
+    extra = {k: extra[k] for k in (*EXTRA_LABELS, *envelopes, *ck.SUMMARY_LABELS)}  # the numpy loop's order
+    return Trajectory(t=settings.sample_times(), states=states, model=plant_model, params=plant_params,
+                      extra=extra, nfev=4 * substeps * n_ctrl)
 
 
 def _partial(settings: IntegrationSettings, states: np.ndarray, extra: dict[str, np.ndarray], j: int,
