@@ -324,10 +324,11 @@ def _simulate_compiled(plant_model: Model, plant_params: RobotParams, x: np.ndar
         x, z0, ck.model_constants(plant_params), float(plant_model.coupling), law,
         ck.model_constants(config.params), float(config.model.coupling), gains, gain, thd_ref, g_ref, phi,
         limit, config.dt, n_ctrl, out_idx.astype(np.int64), int(substeps))
-    extra = {name: rec[i] for i, name in enumerate(ck.RECORD_LABELS)}
+    rows = {name: rec[i] for i, name in enumerate(ck.RECORD_LABELS)}
     for i, name in enumerate(ck.ENVELOPE_LABELS):
-        extra[name + "_lo"] = rec[ck.N_REC + 2 * i]
-        extra[name + "_hi"] = rec[ck.N_REC + 2 * i + 1]
+        rows[name + "_lo"], rows[name + "_hi"] = rec[ck.N_REC + 2 * i], rec[ck.N_REC + 2 * i + 1]
+    envelopes = [f"{n}_{side}" for n in ENVELOPE_LABELS for side in ("lo", "hi")]
+    extra = {k: rows.get(k, np.empty(states.shape[1])) for k in (*EXTRA_LABELS, *envelopes)}  # numpy's order
     if fail >= 0:
         t = fail * config.dt
         partial = _partial(settings, states, extra, j, plant_model, plant_params, e0)
@@ -336,8 +337,6 @@ def _simulate_compiled(plant_model: Model, plant_params: RobotParams, x: np.ndar
     extra["work_energy_residual"] = models.total_energy(states, plant_params) - e0 - extra["work"]
     for i, name in enumerate(ck.SUMMARY_LABELS):
         extra[name] = summ[i:i + 1].copy()
-    envelopes = [f"{n}_{side}" for n in ENVELOPE_LABELS for side in ("lo", "hi")]
-    extra = {k: extra[k] for k in (*EXTRA_LABELS, *envelopes, *ck.SUMMARY_LABELS)}  # the numpy loop's order
     return Trajectory(t=settings.sample_times(), states=states, model=plant_model, params=plant_params,
                       extra=extra, nfev=4 * substeps * n_ctrl)
 
