@@ -126,3 +126,23 @@ def test_without_numba_the_numpy_loop_runs(monkeypatch) -> None:
     monkeypatch.setattr(sim_closed_loop, "_simulate_compiled", lambda *a: calls.append(a))
     tr = sim_closed_loop.simulate_closed_loop("MM", P, PAPER_X0, CASES["smc-MM-sgn"], settings)
     assert not calls and tr.states.shape == (7, 6)
+
+
+def test_kernels_compile_where_no_cache_location_is_writable(monkeypatch) -> None:
+    """A read-only install with a read-only home (and no NUMBA_CACHE_DIR): numba refuses
+    ``cache=True`` at import; the kernels then compile uncached instead of failing the import."""
+    import numba
+
+    from twbr_cli.sim import case_kernels
+
+    uncached = []
+
+    def njit(*args, **kwargs):
+        if kwargs.get("cache"):
+            raise RuntimeError("cannot cache function 'f': no locator available for file 'case_kernels.py'")
+        uncached.append(args)
+        return numba.njit(*args, **kwargs)
+
+    monkeypatch.setattr(case_kernels, "njit", njit)
+    double = case_kernels._compiled(lambda v: 2.0 * v)
+    assert double(1.5) == 3.0 and len(uncached) == 1
