@@ -21,8 +21,9 @@ The loop below is the readable reference. With ``integrator="rk4"`` and a scalar
 run of ``twbr run``), ``engine="auto"`` runs the same loop compiled
 (:func:`twbr_cli.sim.case_kernels.closed_loop_case`, numba, cached on disk): the reference's
 floating-point operations in its order, so the same numbers bit for bit
-(``tests/test_case_kernels.py``), about 100x faster. Without numba, or for array-valued
-configurations and ``integrator="solve_ivp"``, the numpy loop runs.
+(``tests/test_case_kernels.py``), some 200 times faster (one 30 s paper case: 14 ms of CPU;
+``benchmarks/bench_closed_loop.py``). Without numba, or for array-valued configurations and
+``integrator="solve_ivp"``, the numpy loop runs.
 """
 
 from __future__ import annotations
