@@ -260,14 +260,14 @@ def param_table(scan: list[tuple[str, float, list[float]]]) -> str:
 
 def draw(results: list[tuple[Variant, np.ndarray, Shape]], path: Path) -> None:
     """A grid of the variant paths (object API), saved to ``path``."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
+
+    from twbr_cli.report.raster import png_bytes
 
     n = len(results)
     cols = 5
     rows = math.ceil(n / cols)
     fig = Figure(figsize=(2.6 * cols, 2.8 * rows), dpi=60, layout="constrained")
-    FigureCanvasAgg(fig)
     for k, (v, states, shape) in enumerate(results):
         ax = fig.add_subplot(rows, cols, k + 1)
         ax.plot(states[Idx.x], states[Idx.y], lw=0.6, color="C0" if v.coupling else "C1")
@@ -278,7 +278,7 @@ def draw(results: list[tuple[Variant, np.ndarray, Shape]], path: Path) -> None:
         "Fig. 4 variants: paths in the x-y plane [m] (Table 6 start unless noted; MM blue, CM orange)",
         fontsize=9,
     )
-    fig.savefig(path)
+    path.write_bytes(png_bytes(fig, fig.dpi))  # laid out and drawn once, lines reduced to the pixels
 
 
 def table(rows: list[tuple[Variant, Shape, float]]) -> str:

@@ -7,6 +7,7 @@ import argparse
 from pathlib import Path
 
 from twbr_cli import run_scenario
+from twbr_cli.report.raster import png_bytes
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -18,7 +19,10 @@ def main() -> None:
     study = run_scenario(ROOT / "scenarios" / "paper-open-loop.yaml")
     fig = study.figures("fig4")["fig4"]
     fig.set_size_inches(7.0, 4.6)
-    fig.savefig(args.out, dpi=90)
+    if args.out.suffix.lower() == ".png":
+        args.out.write_bytes(png_bytes(fig, dpi=90))  # drawn once, its lines reduced to its pixels
+    else:
+        fig.savefig(args.out, dpi=90)
     drift = ", ".join(f"{c.id} {c.result.energy['max_rel_drift']:.1e}" for c in study)
     t_end = study.scenario.settings.t_end
     print(f"{args.out}: the path of each case over {t_end:g} s (energy drift {drift})")

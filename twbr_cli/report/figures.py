@@ -18,6 +18,9 @@ faster than the columns resolve is drawn as its envelope, the min and max per pi
 (:func:`dense_line`), labelled so in the legend; chattering signals (held torques, sliding
 variables) as the envelope of every control sample plus a moving mean (:func:`chatter_band`).
 A close-up of the first :data:`ZOOM_S` seconds sits beside the whole run.
+
+Drawing: :func:`embed` lays a figure out and draws it once, at :data:`PNG_DPI`, with every plain
+line reduced to the samples its pixel columns show (:mod:`twbr_cli.report.raster`).
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from ..dynamics.models import Model
 from ..dynamics.state import Idx
+from . import raster
 
 #: One colour per model, everywhere (colour-blind safe pair).
 MODEL_COLOURS: dict[Model, str] = {Model.MODIFIED: "#1b6ca8", Model.CONVENTIONAL: "#d95f02"}
@@ -398,15 +402,16 @@ PNG_DPI = 110
 
 
 def embed(fig: Figure, fmt: str = "png") -> Embedded:
-    """The figure as an inline ``data:`` URI (``png``) or as SVG markup (``svg``)."""
+    """The figure as an inline ``data:`` URI (``png``, :func:`twbr_cli.report.raster.png_bytes`
+    at :data:`PNG_DPI`) or as SVG markup (``svg``, every sample kept: a vector can be zoomed)."""
     buf = io.BytesIO()
     if fmt == "svg":
         fig.savefig(buf, format="svg")
         text = buf.getvalue().decode("utf-8")
         out = Embedded(text[text.index("<svg"):])
     else:
-        fig.savefig(buf, format="png", dpi=PNG_DPI)
-        out = Embedded("data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii"))
+        png = raster.png_bytes(fig, PNG_DPI)  # laid out and drawn once, dense lines reduced
+        out = Embedded("data:image/png;base64," + base64.b64encode(png).decode("ascii"))
     w, h = fig.get_size_inches()
     out.width, out.height = round(w * CSS_PX_PER_INCH), round(h * CSS_PX_PER_INCH)
     return out

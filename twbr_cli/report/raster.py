@@ -1,0 +1,137 @@
+"""A figure to PNG at its display size, laid out once, its dense lines reduced to what their
+pixels show.
+
+Two costs of ``Figure.savefig`` are avoidable without changing the picture:
+
+- With a layout engine (every report figure is ``layout="constrained"``), ``savefig`` draws the
+  whole figure twice: once with drawing switched off, only to lay it out, then for real.
+  :func:`png_bytes` runs the layout engine itself, at the PNG's dpi (what the first pass does),
+  and draws once.
+- A line of 10 000-30 000 samples spans a few hundred pixel columns. Rasterised, a run of
+  consecutive samples inside one pixel column paints that column from the run's lowest to its
+  highest sample, entered at the first sample and left at the last. :func:`column_extremes`
+  keeps exactly those four samples of each run (the "M4" reduction: first, min, max, last per
+  column), so the reduced line crosses the same pixels; :func:`reduced_lines` applies it to
+  every plain line of a laid-out figure, in the pixel columns of the final raster (split in
+  :data:`SUBCOLUMNS`, for anti-aliasing).
+
+What the reduction may change: anti-aliased coverage, where the dropped samples of a run sat at
+other sub-pixel x positions than the kept ones or crossed the column more often; the runs are
+therefore taken in quarter-pixel columns (:data:`SUBCOLUMNS`), and tests/test_raster.py renders
+chattering and chirped signals both ways and bounds the difference. Lines it leaves
+alone: dashed or dotted ones (their dash pattern follows the arc length, which the reduction
+shortens), lines with markers, steps, path effects or sketch, and lines it would not shorten.
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+import matplotlib
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+
+#: Columns per device pixel of :func:`column_extremes`. The reduction is exact for a one-pixel
+#: aliased line; an anti-aliased stroke also shades by *where* in its pixel column it passes and
+#: how often it crosses, so the columns are narrower than a pixel. Measured on a chattering torque
+#: and a chirp (tests/test_raster.py) at 1, 2, 4, 8 columns a pixel: pixels off by more than 32
+#: of 255 levels 4.8 %, 1.0 %, 0.17 %, 0.001 %; largest difference 226, 156, 80, 82 levels; samples
+#: kept of 30 001: 1 873, 3 645, 6 980, 13 045. Four keeps at most 16 samples a pixel column.
+SUBCOLUMNS = 4
+#: A line is reduced only when the reduction keeps less than this fraction of its samples.
+WORTH_IT = 0.5
+_SOLID = ("-", "solid")
+_NO_MARKER = (None, "None", "none", "", " ")
+
+
+def column_extremes(px: np.ndarray, y: np.ndarray, subcolumns: int = SUBCOLUMNS) -> np.ndarray:
+    """Indices (ascending) of the samples that draw the same pixels as the whole polyline.
+
+    ``px`` is each sample's horizontal position in device pixels (any order: a time series, a
+    phase portrait), ``y`` its vertical value (data or pixels: only its order within a run is
+    used). A *run* is a maximal stretch of consecutive finite samples inside one column
+    ``floor(px * subcolumns)`` (``subcolumns`` columns per pixel); of each run the first, the
+    last, the lowest and the highest sample are kept. A non-finite sample (a gap in the line)
+    is kept and ends the run before it.
+    """
+    px = np.asarray(px, dtype=float)
+    y = np.asarray(y, dtype=float)
+    n = px.size
+    if n <= 4:
+        return np.arange(n)
+    finite = np.isfinite(px) & np.isfinite(y)
+    col = np.floor(np.where(finite, px, 0.0) * subcolumns)
+    starts_run = np.ones(n, dtype=bool)
+    starts_run[1:] = (col[1:] != col[:-1]) | ~finite[1:] | ~finite[:-1]
+    run = np.cumsum(starts_run) - 1
+    first = np.flatnonzero(starts_run)
+    last = np.r_[first[1:] - 1, n - 1]
+    # within each run, samples in ascending y: the run's first entry is its min, its last its max
+    order = np.lexsort((np.where(finite, y, 0.0), run))
+    lowest = order[first]
+    highest = order[last]
+    return np.unique(np.concatenate([first, last, lowest, highest]))
+
+
+def _reducible(line: Line2D) -> bool:
+    return (line.get_visible() and line.get_linestyle() in _SOLID and line.get_marker() in _NO_MARKER
+            and line.get_drawstyle() == "default" and not line.get_path_effects()
+            and line.get_sketch_params() is None and len(line.get_xydata()) > 8)
+
+
+@contextmanager
+def reduced_lines(fig: Figure) -> Iterator[int]:
+    """Within the block, every plain line of the laid-out ``fig`` holds only the samples of
+    :func:`column_extremes` in the pixel columns of ``fig``'s current size and dpi; the full data
+    is put back after. Yields the number of lines reduced. Lay the figure out first (its axes'
+    positions and limits must be final)."""
+    saved: list[tuple[Line2D, object, object]] = []
+    try:
+        for ax in fig.axes:
+            ax.apply_aspect()  # an equal-aspect axes settles its limits here (as its draw does)
+            ax.viewLim  # noqa: B018 (reading it applies pending autoscaling)
+            for line in ax.get_lines():
+                if not _reducible(line):
+                    continue
+                xy = line.get_xydata()
+                dev = line.get_transform().transform(xy)
+                keep = column_extremes(dev[:, 0], dev[:, 1])
+                if keep.size >= WORTH_IT * len(xy):
+                    continue
+                x0, y0 = line.get_xdata(orig=True), line.get_ydata(orig=True)
+                saved.append((line, x0, y0))
+                line.set_data(np.asarray(x0)[keep], np.asarray(y0)[keep])
+        yield len(saved)
+    finally:
+        for line, x0, y0 in saved:
+            line.set_data(x0, y0)
+
+
+def png_bytes(fig: Figure, dpi: float, reduce: bool = True) -> bytes:
+    """``fig`` as PNG at ``dpi``: laid out once at that dpi, drawn once, dense lines reduced
+    (:func:`reduced_lines`) unless ``reduce`` is false. ``fig`` is left as it was (its dpi,
+    canvas, layout engine and line data)."""
+    engine, canvas, fig_dpi = fig.get_layout_engine(), fig.canvas, fig.dpi
+    FigureCanvasAgg(fig)
+    try:
+        fig.dpi = dpi
+        if engine is not None:
+            engine.execute(fig)  # what savefig's first, undrawn pass would do
+            with matplotlib.rc_context({"figure.autolayout": False, "figure.constrained_layout.use": False}):
+                fig.set_layout_engine(None)  # no engine: savefig draws once
+        buf = io.BytesIO()
+        if reduce:
+            with reduced_lines(fig):
+                fig.savefig(buf, format="png", dpi=dpi)
+        else:
+            fig.savefig(buf, format="png", dpi=dpi)
+        return buf.getvalue()
+    finally:
+        if engine is not None:
+            fig.set_layout_engine(engine)
+        fig.dpi = fig_dpi
+        fig.set_canvas(canvas)
