@@ -36,7 +36,7 @@ def _label(r: CaseResult) -> str:
 def start_figure(cases: list[CaseResult], start: dict[str, Any]) -> Any:
     """Tilt, heading, normal forces and the axle's roll of one start's cases against time."""
     rank = {m["case"]: i for i, m in enumerate(start["mujoco"])}
-    fig = figures._new(12.0, 6.8)
+    fig = figures._new(figures.WIDE, 6.8)
     axes = fig.subplots(2, 2).ravel()
     for r in cases:
         kw = {"color": _colour(r, rank), "linewidth": 0.9, "label": _label(r)}

@@ -305,7 +305,7 @@ def torque_figure(results: Sequence) -> Figure:
     (b) the motors' work ``W`` and the energy change ``E - E0`` [J], (c) the work-energy
     residual ``|E - E0 - W| / |E0|`` on a log axis. Each result needs ``trajectory.extra``
     with ``tau1``, ``tau2``, ``work`` (:func:`twbr_cli.sim.open_loop.simulate_open_loop`)."""
-    fig = _new(13.0, 4.0)
+    fig = _new(WIDE, 4.0)
     ax_t, ax_w, ax_r = fig.subplots(1, 3)
     for r, st in zip(results, _style(results)):
         ex = r.trajectory.extra
