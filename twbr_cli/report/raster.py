@@ -88,11 +88,13 @@ def reduced_lines(fig: Figure) -> Iterator[int]:
     """Within the block, every plain line of the laid-out ``fig`` holds only the samples of
     :func:`column_extremes` in the pixel columns of ``fig``'s current size and dpi; the full data
     is put back after. Yields the number of lines reduced. Lay the figure out first (its axes'
-    positions and limits must be final)."""
+    positions and limits must be final), on an Agg canvas (as :func:`png_bytes` does)."""
     saved: list[tuple[Line2D, object, object]] = []
     try:
         for ax in fig.axes:
-            ax.apply_aspect()  # an equal-aspect axes settles its limits here (as its draw does)
+            locator = ax.get_axes_locator()
+            # an equal-aspect axes settles its limits here, as its draw does
+            ax.apply_aspect(locator(ax, fig.canvas.get_renderer()) if locator else None)
             ax.viewLim  # noqa: B018 (reading it applies pending autoscaling)
             for line in ax.get_lines():
                 if not _reducible(line):
