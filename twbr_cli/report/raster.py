@@ -67,14 +67,15 @@ def column_extremes(px: np.ndarray, y: np.ndarray, subcolumns: int = SUBCOLUMNS)
     col = np.floor(np.where(finite, px, 0.0) * subcolumns)
     starts_run = np.ones(n, dtype=bool)
     starts_run[1:] = (col[1:] != col[:-1]) | ~finite[1:] | ~finite[:-1]
-    run = np.cumsum(starts_run) - 1
     first = np.flatnonzero(starts_run)
     last = np.r_[first[1:] - 1, n - 1]
-    # within each run, samples in ascending y: the run's first entry is its min, its last its max
-    order = np.lexsort((np.where(finite, y, 0.0), run))
-    lowest = order[first]
-    highest = order[last]
-    return np.unique(np.concatenate([first, last, lowest, highest]))
+    run = np.cumsum(starts_run) - 1
+    yf = np.where(finite, y, 0.0)  # a non-finite sample is a run of its own, kept as its first
+    keep = [first, last]
+    for extreme in (np.minimum, np.maximum):
+        at = np.flatnonzero(yf == extreme.reduceat(yf, first)[run])  # O(n), no sort
+        keep.append(at[np.r_[True, run[at][1:] != run[at][:-1]]])  # its first sample in each run
+    return np.unique(np.concatenate(keep))
 
 
 def _reducible(line: Line2D) -> bool:
