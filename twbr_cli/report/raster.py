@@ -31,6 +31,7 @@ from contextlib import contextmanager
 
 import matplotlib
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
@@ -64,17 +65,22 @@ def column_extremes(px: np.ndarray, y: np.ndarray, subcolumns: int = SUBCOLUMNS)
     if n <= 4:
         return np.arange(n)
     finite = np.isfinite(px) & np.isfinite(y)
-    col = np.floor(np.where(finite, px, 0.0) * subcolumns)
-    starts_run = np.ones(n, dtype=bool)
-    starts_run[1:] = (col[1:] != col[:-1]) | ~finite[1:] | ~finite[:-1]
+    gaps = not finite.all()
+    col = np.floor((np.where(finite, px, 0.0) if gaps else px) * subcolumns)
+    starts_run = np.empty(n, dtype=bool)
+    starts_run[0] = True
+    np.not_equal(col[1:], col[:-1], out=starts_run[1:])
+    if gaps:
+        starts_run[1:] |= ~finite[1:] | ~finite[:-1]
+        y = np.where(finite, y, 0.0)  # a non-finite sample is a run of its own, kept as its first
     first = np.flatnonzero(starts_run)
     last = np.r_[first[1:] - 1, n - 1]
-    run = np.cumsum(starts_run) - 1
-    yf = np.where(finite, y, 0.0)  # a non-finite sample is a run of its own, kept as its first
+    length = np.diff(np.r_[first, n])
     keep = [first, last]
     for extreme in (np.minimum, np.maximum):
-        at = np.flatnonzero(yf == extreme.reduceat(yf, first)[run])  # O(n), no sort
-        keep.append(at[np.r_[True, run[at][1:] != run[at][:-1]]])  # its first sample in each run
+        at = np.flatnonzero(y == np.repeat(extreme.reduceat(y, first), length))  # O(n), no sort
+        run = np.searchsorted(first, at, side="right")
+        keep.append(at[np.r_[True, run[1:] != run[:-1]]])  # the first such sample of each run
     return np.unique(np.concatenate(keep))
 
 
@@ -82,6 +88,16 @@ def _reducible(line: Line2D) -> bool:
     return (line.get_visible() and line.get_linestyle() in _SOLID and line.get_marker() in _NO_MARKER
             and line.get_drawstyle() == "default" and not line.get_path_effects()
             and line.get_sketch_params() is None and len(line.get_xydata()) > 8)
+
+
+def _pixel_x(ax: Axes, line: Line2D, xy: np.ndarray) -> np.ndarray:
+    """Device x [px] of each sample: on a linear x axis of a plain axes, a line in data
+    coordinates maps x affinely (two points give the map); else through the line's transform.
+    (Only the order of y within a run matters, so y stays in data units: any scale is monotonic.)"""
+    if line.get_transform() is ax.transData and ax.name == "rectilinear" and ax.get_xscale() == "linear":
+        (p0, _), (p1, _) = (ax.transLimits + ax.transAxes).transform([[0.0, 0.0], [1.0, 0.0]])
+        return p0 + (p1 - p0) * xy[:, 0]
+    return line.get_transform().transform(xy)[:, 0]
 
 
 @contextmanager
@@ -101,8 +117,7 @@ def reduced_lines(fig: Figure) -> Iterator[int]:
                 if not _reducible(line):
                     continue
                 xy = line.get_xydata()
-                dev = line.get_transform().transform(xy)
-                keep = column_extremes(dev[:, 0], dev[:, 1])
+                keep = column_extremes(_pixel_x(ax, line, xy), xy[:, 1])
                 if keep.size >= WORTH_IT * len(xy):
                     continue
                 x0, y0 = line.get_xdata(orig=True), line.get_ydata(orig=True)
