@@ -21,6 +21,12 @@ therefore taken in quarter-pixel columns (:data:`SUBCOLUMNS`), and tests/test_ra
 chattering and chirped signals both ways and bounds the difference. Lines it leaves
 alone: dashed or dotted ones (their dash pattern follows the arc length, which the reduction
 shortens), lines with markers, steps, path effects or sketch, and lines it would not shorten.
+
+What it saves (benchmarks/bench_figures.py): on the shipped pages a few per cent of the drawing
+time. Agg already simplifies long paths in C++, and most of a report figure's time is
+matplotlib's layout and text (ticks, tick labels, mathtext; about half in the constrained layout),
+which neither change touches. The reduction pays on long lines: four lines of 10^6 samples
+drew in 1.64 s against savefig's 1.93 s (the reduction itself about 0.1 s per 10^6 samples).
 """
 
 from __future__ import annotations
@@ -50,7 +56,8 @@ _NO_MARKER = (None, "None", "none", "", " ")
 
 
 def column_extremes(px: np.ndarray, y: np.ndarray, subcolumns: int = SUBCOLUMNS) -> np.ndarray:
-    """Indices (ascending) of the samples that draw the same pixels as the whole polyline.
+    """Indices (ascending) of the samples that cross the same pixel columns, over the same
+    spans, as the whole polyline (an anti-aliased drawing of them: see :data:`SUBCOLUMNS`).
 
     ``px`` is each sample's horizontal position in device pixels (any order: a time series, a
     phase portrait), ``y`` its vertical value (data or pixels: only its order within a run is
