@@ -32,6 +32,7 @@ ROOT_MODULES = {"__init__": -1, "__main__": len(LAYERS)}
 #: ``(importing module, imported module)`` pairs allowed inside a function, with the reason.
 LATE_IMPORTS: dict[tuple[str, str], str] = {
     ("sim.batch", "sim.batch_kernels"): "importing the kernels imports numba (optional, heavy)",
+    ("sim.batch", "sim.sweep_kernels"): "the vectorised sweep kernels import numba too",
     ("kinds.mujoco", "sim.mujoco_plant"): "the plant imports mujoco (the optional extra twbr[mujoco]) at "
     "its top; only a MuJoCo case that runs loads it, so twbr without mujoco imports and runs",
 }

@@ -18,8 +18,11 @@ Two backends compute the same thing:
     evaluation calls :func:`twbr_cli.dynamics.models.rhs` and ``control.control_step`` themselves:
     no second copy of the physics. It handles every controller option.
 ``"numba"``
-    One compiled loop per case over the whole time span, the state held in registers.
-    Its right-hand side (:func:`_deriv`) and controller are a second transcription of
+    Compiled loops. The closed loop runs :func:`.sweep_kernels.closed_loop_lanes`: blocks of
+    16 cases stepped together, each RK4 stage a loop over the cases that LLVM vectorises
+    (structure of arrays, a polynomial sine/cosine of our own, no branches); the open loop one
+    compiled loop per case over the whole time span, the state held in registers.
+    Their right-hand side (:func:`_deriv`) and controller are a second transcription of
     :mod:`twbr_cli.dynamics.models` and :mod:`twbr_cli.control.sliding_mode`; ``tests/test_batch.py``
     holds them to
     those modules at random states to ``1e-12`` and holds the two backends to each other,
@@ -195,6 +198,7 @@ def _kernels() -> dict[str, Any]:
     """Compile (or load from numba's on-disk cache) the numba kernels, once per process."""
     if not _KERNELS:
         from . import batch_kernels as _batch_numba  # numba compiles at import: only when chosen
+        from . import sweep_kernels
 
         _KERNELS.update(
             deriv=_batch_numba.deriv_batch,
@@ -203,7 +207,8 @@ def _kernels() -> dict[str, Any]:
             control=_batch_numba.control_batch,
             lqr_control=_batch_numba.lqr_control_batch,
             law_codes={"sliding_mode": _batch_numba.LAW_SLIDING_MODE, "lqr": _batch_numba.LAW_LQR},
-            closed_loop=_batch_numba.closed_loop,
+            closed_loop=sweep_kernels.closed_loop_lanes,
+            closed_loop_per_case=_batch_numba.closed_loop,
             energy=_batch_numba.energy_batch,
         )
     return _KERNELS
@@ -375,7 +380,7 @@ def simulate_closed_loop_batch(
             _coupling_array(config.model, N), _gains_array(getattr(config, "gains", None), N),
             _per_case(config.theta_dot_d, N, 0.0), _per_case(config.gamma_d, N, 0.0),
             _per_case(config.boundary_layer, N, 0.0), _per_case(config.torque_limit, N, math.inf),
-            np.full(N, dt), float(t_end), int(substeps),
+            float(dt), float(t_end), int(substeps),
             GAMMA_TOL, TRACKING_FROM, float(OUTCOME_WINDOW),
             k["law_codes"][config.law], _lqr_gain_array(config, N),
             _per_case(getattr(config, "u_d", 0.0), N, 0.0),

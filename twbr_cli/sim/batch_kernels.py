@@ -71,20 +71,28 @@ def _speeds(sg, cg, u, thd, gd, cst, c, tau1, tau2):
 @njit(cache=True, inline="always")
 def _deriv(th, g, u, thd, gd, cst, c, tau1, tau2):
     """Derivative of ``(x, y, theta, gamma, u, thetadot, gammadot, W)``; ``W`` the motors' work."""
-    sg = math.sin(g)
-    cg = math.cos(g)
+    return _deriv_sc(math.sin(g), math.cos(g), math.sin(th), math.cos(th), u, thd, gd, cst, c, tau1, tau2)
+
+
+@njit(cache=True, inline="always")
+def _deriv_sc(sg, cg, sth, cth, u, thd, gd, cst, c, tau1, tau2):
+    """:func:`_deriv` given ``sin, cos`` of gamma (``sg, cg``) and of theta (``sth, cth``)."""
     ud, thdd, gdd = _speeds(sg, cg, u, thd, gd, cst, c, tau1, tau2)
     r_w, l = cst[8], cst[9]
     power = tau1 * ((u - l * thd) / r_w - gd) + tau2 * ((u + l * thd) / r_w - gd)
-    return u * math.cos(th), u * math.sin(th), thd, gd, ud, thdd, gdd, power
+    return u * cth, u * sth, thd, gd, ud, thdd, gdd, power
 
 
 @njit(cache=True, inline="always")
 def _energy(g, u, thd, gd, cst):
     """``T + U`` as :func:`models.total_energy`."""
+    return _energy_sc(math.sin(g), math.cos(g), u, thd, gd, cst)
+
+
+@njit(cache=True, inline="always")
+def _energy_sc(sg, cg, u, thd, gd, cst):
+    """:func:`_energy` given ``sin, cos`` of gamma."""
     M_u, A, K, J0, mh, mgh, Ixh, Izz, r_w, l = cst
-    sg = math.sin(g)
-    cg = math.cos(g)
     J = J0 + Ixh * sg * sg + Izz * cg * cg
     return 0.5 * M_u * u * u + mh * cg * u * gd + 0.5 * A * gd * gd + 0.5 * J * thd * thd + mgh * (1.0 + cg)
 
@@ -186,10 +194,25 @@ def _switch(s, phi):
 
 
 @njit(cache=True, inline="always")
+def _switch_select(s, phi):
+    """:func:`_switch` as arithmetic selects (no branch, no division by a zero ``phi``): same values."""
+    sat = min(1.0, max(-1.0, s / (phi if phi > 0.0 else 1.0)))
+    sgn = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0 * s)
+    return sat if phi > 0.0 else sgn
+
+
+@njit(cache=True, inline="always")
 def _control(th, g, u, thd, gd, xi, xi_d, u_d, th_d, cst, c, grav, G, k, thd_ref, g_ref, phi, limit):
     """``(tau1, tau2, udot_d, s1, s2, s3)`` as :func:`control.control_law` (controller constants ``cst``)."""
-    sg = math.sin(g)
-    cg = math.cos(g)
+    return _control_sc(math.sin(g), math.cos(g), th, g, u, thd, gd, xi, xi_d, u_d, th_d, cst, c, grav,
+                       G, k, thd_ref, g_ref, phi, limit)
+
+
+@njit(cache=True, inline="always")
+def _control_sc(sg, cg, th, g, u, thd, gd, xi, xi_d, u_d, th_d, cst, c, grav, G, k, thd_ref, g_ref, phi,
+                limit):
+    """:func:`_control` given ``sin, cos`` of gamma; written without branches (selects), so a loop
+    over cases that calls it vectorises."""
     ud0, _a, gdd0 = _speeds(sg, cg, 0.0, 0.0, 0.0, cst, c, 0.0, 0.0)
     ud_th, _a, gdd_th = _speeds(sg, cg, 0.0, 1.0, 0.0, cst, c, 0.0, 0.0)
     ud_gd, _a, gdd_gd = _speeds(sg, cg, 0.0, 0.0, 1.0, cst, c, 0.0, 0.0)
@@ -216,15 +239,15 @@ def _control(th, g, u, thd, gd, xi, xi_d, u_d, th_d, cst, c, grav, G, k, thd_ref
     s2 = e6 + c2 * e5
     s3 = e2 + c3 * e1
     udot_d = (-a_th * thd**2 - a_gd * gd**2 - a_g * grav + 0.0 - c2 * e6
-              - k3 * _switch(s2, phi) - k4 * s2) / b
+              - k3 * _switch_select(s2, phi) - k4 * s2) / b
     tau_v = (-L_u * thd**2 - P_u * gd**2 - F_u * grav + udot_d - c1 * e4
-             - k1 * _switch(s1, phi) - k2 * s1) / X_u
-    tau_w = (-L_t * thd * u - P_t * gd * thd + 0.0 - c3 * e2 - k5 * _switch(s3, phi) - k6 * s3) / X_t
+             - k1 * _switch_select(s1, phi) - k2 * s1) / X_u
+    tau_w = (-L_t * thd * u - P_t * gd * thd + 0.0 - c3 * e2 - k5 * _switch_select(s3, phi) - k6 * s3) / X_t
     tau1 = 0.5 * (tau_v + tau_w)
     tau2 = 0.5 * (tau_v - tau_w)
-    if limit < math.inf:
-        tau1 = min(limit, max(-limit, tau1))
-        tau2 = min(limit, max(-limit, tau2))
+    clip = limit < math.inf
+    tau1 = min(limit, max(-limit, tau1)) if clip else tau1
+    tau2 = min(limit, max(-limit, tau2)) if clip else tau2
     return tau1, tau2, udot_d, s1, s2, s3
 
 
