@@ -83,7 +83,8 @@ _THDREF, _GREF, _PHI, _LIM = range(67, 71)
 _KG = 71
 _UREF = 83
 # running metrics (as closed_loop's locals), the mask of lanes still finite
-_PEAK1, _PEAK2, _TV, _P1, _P2, _LAST, _EMAX, _ESQ, _RES, _HEAD, _TH0, _GMAX, _GPRI, _E0, _ALIVE = range(84, 99)
+(_PEAK1, _PEAK2, _TV, _P1, _P2, _LAST, _EMAX, _ESQ, _RES, _HEAD, _TH0, _GMAX, _GPRI, _E0,
+ _ALIVE) = range(84, 99)
 N_ROWS = 99
 L = LANES
 
@@ -172,12 +173,9 @@ def _stage(S, hh, first, weight):
     ``hh`` is 0 for the first stage) into ``K``, and ``SUM = K`` (``first``) or ``SUM += weight K``.
     ``sin, cos`` of the stage's gamma and theta must be in rows ``_SG.._CTH``."""
     for i in range(L):
-        if hh == 0.0:
-            th, g = S[_TH * L + i], S[_G * L + i]
+        if hh == 0.0:  # (theta and gamma enter through their sines and cosines only)
             u, thd, gd = S[_U * L + i], S[_THD * L + i], S[_GD * L + i]
         else:
-            th = S[_TH * L + i] + hh * S[(_K + 2) * L + i]
-            g = S[_G * L + i] + hh * S[(_K + 3) * L + i]
             u = S[_U * L + i] + hh * S[(_K + 4) * L + i]
             thd = S[_THD * L + i] + hh * S[(_K + 5) * L + i]
             gd = S[_GD * L + i] + hh * S[(_K + 6) * L + i]

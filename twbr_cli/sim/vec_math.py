@@ -32,7 +32,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
 from numba import njit
 
 #: Largest ``|x|`` for which :func:`sincos` is held to the C library (``2^20 pi/2``).
