@@ -374,17 +374,8 @@ def simulate_closed_loop_batch(
     if backend == "numpy":
         final, M = _closed_loop_numpy(c, plant_params, x0, config, dt, n, int(substeps))
     else:
-        k = _kernels()
-        final, M = k["closed_loop"](
-            np.ascontiguousarray(x0), pack_params(plant_params, N), c, pack_params(config.params, N),
-            _coupling_array(config.model, N), _gains_array(getattr(config, "gains", None), N),
-            _per_case(config.theta_dot_d, N, 0.0), _per_case(config.gamma_d, N, 0.0),
-            _per_case(config.boundary_layer, N, 0.0), _per_case(config.torque_limit, N, math.inf),
-            float(dt), float(t_end), int(substeps),
-            GAMMA_TOL, TRACKING_FROM, float(OUTCOME_WINDOW),
-            k["law_codes"][config.law], _lqr_gain_array(config, N),
-            _per_case(getattr(config, "u_d", 0.0), N, 0.0),
-        )
+        args = closed_loop_kernel_args(c, plant_params, x0, config, t_end, substeps)
+        final, M = _kernels()["closed_loop"](*args)
     metrics = {name: M[i] for i, name in enumerate(KERNEL_METRICS)}
     metrics.update(_final_state_metrics(x0, final, config, float(t_end), N))
 
@@ -392,6 +383,23 @@ def simulate_closed_loop_batch(
                                           metrics["max_abs_gamma"])
     finite = np.all(np.isfinite(final), axis=0)
     return BatchResult(final, metrics, float(t_end), dt, int(substeps), backend, finite)
+
+
+def closed_loop_kernel_args(c: np.ndarray, plant_params: RobotParams, x0: np.ndarray, config: Any,
+                            t_end: float, substeps: int) -> tuple:
+    """The arguments of the compiled closed loop (:func:`.sweep_kernels.closed_loop_lanes`; the
+    per-case ``batch_kernels.closed_loop`` takes the same with ``dt`` an array ``(N,)``)."""
+    N = x0.shape[1]
+    return (
+        np.ascontiguousarray(x0), pack_params(plant_params, N), c, pack_params(config.params, N),
+        _coupling_array(config.model, N), _gains_array(getattr(config, "gains", None), N),
+        _per_case(config.theta_dot_d, N, 0.0), _per_case(config.gamma_d, N, 0.0),
+        _per_case(config.boundary_layer, N, 0.0), _per_case(config.torque_limit, N, math.inf),
+        1.0 / float(config.rate_hz), float(t_end), int(substeps),
+        GAMMA_TOL, TRACKING_FROM, float(OUTCOME_WINDOW),
+        _kernels()["law_codes"][config.law], _lqr_gain_array(config, N),
+        _per_case(getattr(config, "u_d", 0.0), N, 0.0),
+    )
 
 
 def _final_state_metrics(x0: np.ndarray, final: np.ndarray, config: Any, t_end: float, N: int) -> dict:
