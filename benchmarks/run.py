@@ -167,9 +167,9 @@ def main() -> None:
     rows.append(("closed loop, sweep kernel (lanes, 1 process)", n, span, wall, n * span / wall))
     n, span = int(250 * q), 10.0
     per_case = batch._kernels()["closed_loop_per_case"]
-    args = batch.closed_loop_kernel_args(np.ones(n), P, starts(n), cfg, span, 1)
-    per_case(*args[:10], np.full(n, args[10]), *args[11:])
-    wall = timed(lambda: per_case(*args[:10], np.full(n, args[10]), *args[11:]))
+    ka = batch.closed_loop_kernel_args(np.ones(n), P, starts(n), cfg, span, 1)
+    per_case(*ka[:10], np.full(n, ka[10]), *ka[11:])
+    wall = timed(lambda: per_case(*ka[:10], np.full(n, ka[10]), *ka[11:]))
     rows.append(("closed loop, per-case compiled kernel (before)", n, span, wall, n * span / wall))
     n, span = int(1000 * q), 1.0
     wall = timed(lambda: batch.simulate_closed_loop_batch("MM", P, starts(n), cfg, span, backend="numpy"))
