@@ -5,6 +5,12 @@ A second transcription of :func:`twbr_cli.dynamics.models.rhs` (and, for the clo
 ``sin(2 gamma)`` as ``2 sin cos``. ``tests/test_batch.py`` holds every function here to the
 numpy originals at random states to ``1e-12``; change one side and that test fails.
 
+The sweeps run the closed loop through :mod:`.sweep_kernels`, which steps blocks of cases in
+SIMD lanes with these same primitives: their ``*_sc`` forms take the sines and cosines as
+arguments (from :func:`.vec_math.sincos` there, from ``math.sin``/``math.cos`` here), and
+``_control_sc`` is written with selects instead of branches. :func:`closed_loop` (one case at
+a time) is the reference the lanes kernel is tested against.
+
 Cost of one right-hand side (:func:`_deriv`): 4 transcendental calls (sin and cos of gamma
 and theta), 2 divisions (the reciprocals of ``det = M_u A - B^2`` and of ``J``; multiplying by
 them instead of dividing three times measured ~8 % faster in CPU time) and about 50
