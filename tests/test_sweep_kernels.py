@@ -104,7 +104,11 @@ def test_diverging_lanes_stop_as_the_per_case_kernel_does() -> None:
     (fa, Ma), (fb, Mb) = _both(np.ones(16), P, x0, cfg, 1.0)
     bad = ~np.isfinite(fb).all(axis=0)
     assert bad[::3].all() and bad.sum() == 6
-    assert np.array_equal(fa[:, bad], fb[:, bad], equal_nan=True)
+    # the same components non-finite at the same step (inf or NaN may differ: an FMA rounds
+    # inf * 0 + x otherwise than a multiply and an add), the finite ones equal
+    fin = np.isfinite(fb[:, bad])
+    assert np.array_equal(np.isfinite(fa[:, bad]), fin)
+    assert np.array_equal(fa[:, bad][fin], fb[:, bad][fin])
     assert np.all(Ma[8, bad] == 0.0) and np.all(np.isnan(np.delete(Ma[:, bad], 8, axis=0)))
     assert _close(Ma[:, ~bad], Mb[:, ~bad], 1e-9)
     assert _close(fa[:, ~bad], fb[:, ~bad], 1e-11)

@@ -138,7 +138,7 @@ def _load_block(S, k0, nb, X0, P, C, Pc, Cc, G, thd_ref, g_ref, phi, limit, Kg, 
         S[_E0 * L + i] = _energy_sc(math.sin(X0[3, k]), math.cos(X0[3, k]), X0[4, k], X0[5, k], X0[6, k], cst)
 
 
-@njit(cache=True, fastmath={"contract"}, error_model="numpy", inline="always")
+@njit(cache=True, fastmath={"contract"}, error_model="numpy")  # not inlined: 5 calls, compiled once
 def _sincos_rows(S, hh, gamma, theta):
     """``sin, cos`` of a stage's gamma and theta, ``S[_G] + hh S[_K + 3]`` and ``S[_TH] + hh S[_K + 2]``,
     into rows ``_SG, _CG`` (if ``gamma``) and ``_STH, _CTH`` (if ``theta``): the vector pass, then
