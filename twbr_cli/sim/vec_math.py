@@ -12,7 +12,8 @@ Method (the one of FreeBSD's ``msun``, whose constants these are):
    ``(r, rr)``, ``pi/2`` split into ``pio2_1 + pio2_2 + pio2_3 + pio2_3t`` of which the first three
    carry 33 bits, so ``n pio2_i`` is exact for ``|n| < 2^20``. FreeBSD's ``__ieee754_rem_pio2``
    takes the second and third step only when the first cancelled; here they are always taken
-   (the same result to within the last bit of ``rr``, and no branch).
+   (no branch; where the first step did not cancel they only add precision the result does not
+   need).
 2. **Polynomials.** ``sin`` and ``cos`` of ``r + rr`` on ``|r| <= pi/4`` by FreeBSD's minimax
    kernels ``__kernel_sin`` (degree 13, the tail ``rr`` as a first-order correction) and the
    branch-free ``__kernel_cos`` (degree 14); both from the one reduction.
@@ -20,11 +21,13 @@ Method (the one of FreeBSD's ``msun``, whose constants these are):
    point, so a NaN argument selects nothing undefined).
 
 Validity: ``|x| <= SINCOS_MAX = 2^20 pi/2`` (about 1.65e6), where ``tests/test_vec_math.py``
-holds both to the C library within 1 ulp (measured: at most 1 ulp, and bit-identical for the
-large majority of arguments). Beyond it ``n pio2_1`` is no longer exact and the result degrades
-gradually (no error is raised): callers check ``abs(x) <= SINCOS_MAX`` and use ``math.sin``/
-``math.cos`` where it fails (the sweep kernels do, outside their vector loops). ``inf`` and NaN
-give NaN, as the C library does.
+holds both to the C library within 2 ulp, compiled plain and with FMA contraction (measured:
+1 ulp, 2 for the sine at a few large arguments with a small result; bit-identical for 84-92 %
+of arguments; absolute error below 1.2e-16). Beyond it ``n pio2_1`` is no longer exact and the
+result is wrong, not merely less accurate (``sincos(1e22)`` is of order 1e71; no error is
+raised): callers check ``abs(x) <= SINCOS_MAX`` and use ``math.sin``/``math.cos`` where it fails
+(the sweep kernels do, outside their vector loops). ``inf`` and NaN give NaN, as the C library
+does; ``+-0`` keeps its sign.
 """
 
 from __future__ import annotations
@@ -37,6 +40,11 @@ from numba import njit
 #: Largest ``|x|`` for which :func:`sincos` is held to the C library (``2^20 pi/2``).
 SINCOS_MAX = 1048576.0 * (math.pi / 2.0)
 
+# The constants and the two kernels are fdlibm's (FreeBSD msun, e_rem_pio2.c, k_sin.c, k_cos.c):
+#   Copyright (C) 1993 by Sun Microsystems, Inc. All rights reserved.
+#   Developed at SunPro, a Sun Microsystems, Inc. business.
+#   Permission to use, copy, modify, and distribute this software is freely granted,
+#   provided that this notice is preserved.
 _INV_PIO2 = 6.36619772367581382433e-01  # 2/pi
 _ROUND = 6755399441055744.0  # 1.5 2^52: (y + _ROUND) - _ROUND rounds y to the nearest integer
 _PIO2_1 = 1.57079632673412561417e00  # first 33 bits of pi/2
