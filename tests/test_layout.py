@@ -34,6 +34,7 @@ LATE_IMPORTS: dict[tuple[str, str], str] = {
     ("sim.batch", "sim.batch_kernels"): "importing the kernels imports numba (optional, heavy)",
     ("sim.closed_loop", "sim.case_kernels"): "the single case's kernel imports numba (heavy): only a "
     "closed-loop case that runs loads it",
+    ("sim.batch", "sim.sweep_kernels"): "the vectorised sweep kernels import numba too",
     ("kinds.mujoco", "sim.mujoco_plant"): "the plant imports mujoco (the optional extra twbr[mujoco]) at "
     "its top; only a MuJoCo case that runs loads it, so twbr without mujoco imports and runs",
 }
