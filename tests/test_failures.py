@@ -91,7 +91,8 @@ def test_check_failure_alone_exits_1(tmp_path: Path) -> None:
 
 def test_open_loop_failure_keeps_the_run_up_to_it(monkeypatch: pytest.MonkeyPatch) -> None:
     """An integrator failure (a right-hand side that blows up at t = 1.05: u' = u^2, u(0) = 1/1.05)
-    raises with its time and the run up to it, samples and motor work included."""
+    raises with its time and the run up to it, samples and motor work included (the scipy path:
+    the compiled one hands its failures to it, ``tests/test_dop853.py``)."""
 
     def blow_up(params, tau=(0.0, 0.0), model=None, drive=None):
         def fun(t: float, x: np.ndarray) -> np.ndarray:
@@ -104,7 +105,8 @@ def test_open_loop_failure_keeps_the_run_up_to_it(monkeypatch: pytest.MonkeyPatc
     x0 = np.array([0.0, 0.0, 0.0, 0.1, 1.0 / 1.05, 0.0, 0.0])
     with pytest.raises(SimulationError) as err:
         open_loop.simulate_open_loop("modified", RobotParams.table5(), x0,
-                                     IntegrationSettings(t_end=2.0, sample_dt=0.1), tau=(0.1, 0.0))
+                                     IntegrationSettings(t_end=2.0, sample_dt=0.1), tau=(0.1, 0.0),
+                                     engine="scipy")  # the patched right-hand side is scipy's
     e = err.value
     assert e.t_fail is not None and 1.0 < e.t_fail <= 1.05 + 1e-6
     traj = e.trajectory

@@ -32,6 +32,8 @@ ROOT_MODULES = {"__init__": -1, "__main__": len(LAYERS)}
 #: ``(importing module, imported module)`` pairs allowed inside a function, with the reason.
 LATE_IMPORTS: dict[tuple[str, str], str] = {
     ("sim.batch", "sim.batch_kernels"): "importing the kernels imports numba (optional, heavy)",
+    ("sim.open_loop", "sim.dop853"): "the compiled DOP853 imports numba (heavy): only a case that runs "
+    "compiled loads it, and the scipy path runs without it",
     ("kinds.mujoco", "sim.mujoco_plant"): "the plant imports mujoco (the optional extra twbr[mujoco]) at "
     "its top; only a MuJoCo case that runs loads it, so twbr without mujoco imports and runs",
 }

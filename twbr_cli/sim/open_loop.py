@@ -18,7 +18,7 @@ from ..dynamics import models
 from ..dynamics.models import Model
 from ..dynamics.params import PARAM_KEYS, RobotParams
 from ..dynamics.state import N_STATE
-from ..dynamics.torques import Constant, Drive
+from ..dynamics.torques import Constant, Drive, Ramp, Sine, Step, Table
 from .settings import IntegrationSettings, SimulationError, Trajectory, check_finite
 
 
@@ -170,6 +170,7 @@ def simulate_open_loop(
     tau: tuple[float, float] = (0.0, 0.0),
     label: str = "case",
     drive: Drive | None = None,
+    engine: str = "auto",
 ) -> Trajectory:
     """Free, constant-torque or driven response of one model from ``x0``.
 
@@ -191,6 +192,15 @@ def simulate_open_loop(
         time, a table's points), each piece a fresh ``solve_ivp`` from the state the last
         one ended with, so the adaptive steps never straddle a jump of the torque or of
         its slope and the accuracy is that of the tolerances on each smooth piece.
+    engine : {"auto", "compiled", "scipy"}
+        ``"scipy"``: ``solve_ivp`` with the Python right-hand side (:func:`scalar_rhs`), the
+        readable reference. ``"compiled"``: the numba port of the same DOP853
+        (:mod:`twbr_cli.sim.dop853`: same coefficients, step control, dense output, samples and
+        work quadrature, ~50x faster), for DOP853 with scalar parameters and the five profile
+        kinds of :mod:`twbr_cli.dynamics.torques` (:func:`compiled_unsupported` says what it
+        does not take); a run that fails in it is run again by scipy, whose error (time,
+        message, partial trajectory) is the one raised. ``"auto"``: compiled when it applies
+        and numba imports, scipy otherwise.
 
     Returns
     -------
@@ -204,10 +214,109 @@ def simulate_open_loop(
     if x0.shape != (N_STATE,):
         raise ValueError(f"x0 must have shape ({N_STATE},), got {x0.shape}")
     check_finite(label, np.zeros(1), x0[:, None])
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+    torques = drive if drive is not None else Drive(Constant(float(tau[0])), Constant(float(tau[1])))
+    if engine != "scipy":
+        why = compiled_unsupported(params, settings, torques)
+        if why is None:
+            kernel = _compiled_kernel()
+            if kernel is not None:
+                traj = _simulate_compiled(kernel, model, params, x0, settings, torques)
+                if traj is not None:
+                    return traj
+                # a failure: the reference below raises it with its time, message and samples
+            elif engine == "compiled":
+                raise ValueError("engine 'compiled' needs numba, which does not import here")
+        elif engine == "compiled":
+            raise ValueError(f"engine 'compiled' does not take this case: {why}")
+    return _simulate_scipy(model, params, x0, settings, tau, label, drive, torques)
+
+
+#: The integrators :func:`simulate_open_loop` can use (its ``engine``).
+ENGINES: tuple[str, ...] = ("auto", "compiled", "scipy")
+
+
+def compiled_unsupported(params: RobotParams, settings: IntegrationSettings, torques: Drive) -> str | None:
+    """Why the compiled DOP853 cannot run a case (``None``: it can)."""
+    if settings.method != "DOP853":
+        return f"method {settings.method} (the compiled integrator is DOP853)"
+    if not all(np.ndim(getattr(params, k)) == 0 for k in PARAM_KEYS):
+        return "parameters given as arrays"
+    if type(torques) is not Drive:  # a subclass may redefine at(), __call__ or the breakpoints
+        return f"torques of type {type(torques).__name__} (a subclass of Drive)"
+    for profile in (torques.tau1, torques.tau2):
+        if type(profile) not in (Constant, Sine, Step, Ramp, Table):
+            return f"torque profile {type(profile).__name__} (not one of constant, sine, step, ramp, table)"
+    if settings.rtol < 100 * np.finfo(float).eps:
+        return "rtol below 100 eps (solve_ivp raises it, with a warning)"
+    return None
+
+
+_KERNEL: list[Any] = []
+
+
+def _compiled_kernel() -> Any:
+    """The compiled integrator's module (numba compiles or loads its cache on first import),
+    or ``None`` when numba does not import."""
+    if not _KERNEL:
+        try:
+            from . import dop853  # numba: loaded only when a case runs compiled
+        except ImportError:  # pragma: no cover - numba is a dependency
+            _KERNEL.append(None)
+        else:
+            _KERNEL.append(dop853)
+    return _KERNEL[0]
+
+
+def _pieces(t_eval: np.ndarray, edges: list[float]) -> list[tuple[float, float, np.ndarray, int, int]]:
+    """``(a, b, seg_eval, off, n_keep)`` of each piece between breakpoints: the piece's own
+    output times (its start and end always included) and which of them are the run's samples."""
+    out = []
+    for i, (a, b) in enumerate(zip(edges[:-1], edges[1:])):
+        last = i == len(edges) - 2
+        keep = (t_eval >= a) & ((t_eval <= b) if last else (t_eval < b))
+        seg_eval = t_eval[keep] if last else np.append(t_eval[keep], b)
+        if seg_eval.size == 0 or seg_eval[0] != a:
+            seg_eval = np.insert(seg_eval, 0, a)
+        off = 0 if a in t_eval[keep][:1] else 1  # a piece's start is a sample, or added above
+        out.append((a, b, seg_eval, off, int(np.sum(keep))))
+    return out
+
+
+def _simulate_compiled(kernel: Any, model: Model, params: RobotParams, x0: np.ndarray,
+                       settings: IntegrationSettings, torques: Drive) -> Trajectory | None:
+    """:func:`_simulate_scipy`'s pieces through the compiled DOP853 (``None``: it failed)."""
+    cst = kernel.pack_constants(params, model)
+    packed = kernel.pack_drive(torques)
+    t_eval = settings.sample_times()
+    idle = torques.is_zero
+    edges = [0.0, *torques.breakpoints(0.0, settings.t_end), settings.t_end]
+    ts, ys, works = [], [], []
+    w0, nfev, x = 0.0, 0, x0
+    for a, b, seg_eval, off, n_keep in _pieces(t_eval, edges):
+        y, w, n, status, _, _ = kernel.integrate_piece(cst, packed, x, a, b, seg_eval, settings.rtol,
+                                                       settings.atol, settings.max_step, not idle, w0)
+        if status != kernel.OK or not np.all(np.isfinite(y)):
+            return None
+        if idle:
+            w = np.zeros(seg_eval.size)
+        nfev += n
+        ts.append(seg_eval[off:off + n_keep])
+        ys.append(y[:, off:off + n_keep])
+        works.append(w[off:off + n_keep])
+        x, w0 = y[:, -1], float(w[-1])
+    t = np.concatenate(ts)
+    tau1, tau2 = torques(t)
+    return Trajectory(t=t, states=np.concatenate(ys, axis=1), model=model, params=params, nfev=nfev,
+                      extra={"tau1": tau1, "tau2": tau2, "work": np.concatenate(works)})
+
+
+def _simulate_scipy(model: Model, params: RobotParams, x0: np.ndarray, settings: IntegrationSettings,
+                    tau: tuple[float, float], label: str, drive: Drive | None, torques: Drive) -> Trajectory:
+    """The reference: each piece one ``solve_ivp`` call, the work by :func:`motor_work`."""
     t_eval = settings.sample_times()
     coupling = model.coupling
-    torques = drive if drive is not None else Drive(Constant(float(tau[0])), Constant(float(tau[1])))
-
     if all(np.ndim(getattr(params, k)) == 0 for k in PARAM_KEYS):
         fun = scalar_rhs(params, tau, coupling, drive)
     elif drive is None:
@@ -229,14 +338,7 @@ def simulate_open_loop(
     ys: list[np.ndarray] = []
     works: list[np.ndarray] = []
     w0, nfev, x = 0.0, 0, x0
-    for i, (a, b) in enumerate(zip(edges[:-1], edges[1:])):
-        last = i == len(edges) - 2
-        keep = (t_eval >= a) & ((t_eval <= b) if last else (t_eval < b))
-        seg_eval = t_eval[keep] if last else np.append(t_eval[keep], b)
-        if seg_eval.size == 0 or seg_eval[0] != a:
-            seg_eval = np.insert(seg_eval, 0, a)
-        n_keep = int(np.sum(keep))
-        off = 0 if a in t_eval[keep][:1] else 1  # a piece's start is a sample, or added above
+    for a, b, seg_eval, off, n_keep in _pieces(t_eval, edges):
         try:
             sol = integrate(fun, x, settings, label, t_span=(a, b), t_eval=seg_eval, dense_output=not idle)
         except SimulationError as err:
