@@ -16,15 +16,14 @@ Python's per-call overhead (~10 us a right-hand side, 12 of them a step). The po
   h D K]`` evaluated as scipy's nested product), its use for the output samples (every sample
   in ``(t_old, t]`` from the step's interpolant, the first step also ``t_0``) and the count
   of right-hand-side evaluations (``nfev``);
-- the motors' work of :func:`twbr_cli.sim.open_loop.motor_work`: 6-point Gauss-Legendre on
-  every sub-interval of the grid of steps and samples, on the step's interpolant, summed in
-  order.
+- every step's interpolant, kept (:class:`Dense`) for the motors' work, which
+  :func:`twbr_cli.sim.open_loop.motor_work` integrates as it does on scipy's ``sol.sol``.
 
-Sums over stages are plain loops in stage order; numpy hands its ``dot`` to BLAS, whose
-order of summation (and use of fused multiply-adds) is its own, so a step may differ from
-scipy's in the last bits and the step sizes drift apart at that level:
-``tests/test_dop853.py`` holds the two to each other and ``benchmarks/bench_open_loop.py``
-measures how close they stay over the shipped scenarios.
+Sums over stages are ``np.dot`` as in scipy: numba hands them to BLAS as numpy does (the same
+OpenBLAS kernels, whose order of summation and fused multiply-adds are their own: plain loops
+differ from them in the last bit, and over 10^4 steps such bits flip a few accept/reject
+decisions). ``tests/test_dop853.py`` holds the two paths to each other and
+``benchmarks/bench_open_loop.py`` measures how close they stay over the shipped scenarios.
 """
 
 from __future__ import annotations
@@ -35,7 +34,7 @@ import numpy as np
 from numba import njit
 from scipy.integrate._ivp import dop853_coefficients as _coef
 
-from .open_kernels import N_STATE, motor_power, pack_constants, pack_drive, rhs  # noqa: F401 (re-exported)
+from .open_kernels import N_STATE, pack_constants, pack_drive, rhs  # noqa: F401 (re-exported)
 
 N_STAGES = _coef.N_STAGES  # 12
 N_STAGES_EXTENDED = _coef.N_STAGES_EXTENDED  # 16
@@ -44,9 +43,6 @@ INTERPOLATOR_POWER = _coef.INTERPOLATOR_POWER  # 7
 #: scipy's tableau, as contiguous float arrays (arguments of the kernel).
 COEFFICIENTS = tuple(np.ascontiguousarray(a, dtype=float) for a in
                      (_coef.A, _coef.B, _coef.C, _coef.E3, _coef.E5, _coef.D))
-
-#: Gauss-Legendre nodes and weights on [-1, 1] of the motor-work quadrature (as motor_work's).
-GL_X, GL_W = np.polynomial.legendre.leggauss(6)
 
 SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0
 ERROR_EXPONENT = -1.0 / (7 + 1)  # -1 / (error estimator order + 1)
@@ -69,11 +65,8 @@ def _pymax(a, b):
 
 @njit(cache=True, error_model="numpy")
 def _rms(x):
-    """``common.norm``: ``||x|| / sqrt(n)``."""
-    s = 0.0
-    for i in range(x.shape[0]):
-        s += x[i] * x[i]
-    return math.sqrt(s) / x.shape[0] ** 0.5
+    """``common.norm``: ``||x|| / sqrt(n)``, ``||x||`` as ``np.linalg.norm`` (``sqrt(x . x)``)."""
+    return math.sqrt(np.dot(x, x)) / x.shape[0] ** 0.5
 
 
 @njit(cache=True, error_model="numpy")
@@ -134,33 +127,20 @@ def _dense_eval(tq, t_old, hd, y_old, F, out):
 
 
 @njit(cache=True, error_model="numpy")
-def _gauss(a, b, t_old, hd, y_old, F, buf, gl_x, gl_w, cst, kinds, pars, tab_t, tab_v, tab_off):
-    """``(sum_j P(node_j) w_j) * half`` on ``[a, b]``: motor_work's term of one sub-interval."""
-    half = 0.5 * (b - a)
-    mid = 0.5 * (a + b)
-    s = 0.0
-    for j in range(gl_x.shape[0]):
-        node = mid + half * gl_x[j]
-        _dense_eval(node, t_old, hd, y_old, F, buf)
-        s += motor_power(node, buf, cst, kinds, pars, tab_t, tab_v, tab_off) * gl_w[j]
-    return s * half
-
-
-@njit(cache=True, error_model="numpy")
-def piece(t0, t_bound, y0, t_eval, rtol, atol, max_step, dense, w0, A, B, C, E3, E5, D,
-          gl_x, gl_w, cst, kinds, pars, tab_t, tab_v, tab_off):
+def piece(t0, t_bound, y0, t_eval, rtol, atol, max_step, dense, A, B, C, E3, E5, D,
+          cst, kinds, pars, tab_t, tab_v, tab_off):
     """``solve_ivp(DOP853)`` from ``(t0, y0)`` to ``t_bound`` sampled at ``t_eval`` (sorted,
-    inside ``[t0, t_bound]``), and with ``dense`` the motors' work ``w0 + W`` at the samples.
+    inside ``[t0, t_bound]``); with ``dense`` every step's interpolant is kept.
 
-    Returns ``(ys (n_eval, 7), work (n_eval,), nfev, status, t, n_done)``: the samples (NaN
-    after a failure), the work (NaN without ``dense``), the right-hand-side evaluations as
-    scipy counts them, :data:`OK` or :data:`TOO_SMALL_STEP`, the time reached and the number of
-    samples written.
+    Returns ``(ys (n_eval, 7), ts, Fs, y_olds, nfev, status, t, n_done)``: the samples (NaN
+    after a failure); with ``dense`` the step boundaries ``ts`` (``t0`` first), each step's
+    interpolant ``Fs[k]`` (7, 7) and start ``y_olds[k]`` (what :func:`dense_at` evaluates; empty
+    without ``dense``); the right-hand-side evaluations as scipy counts them; :data:`OK` or
+    :data:`TOO_SMALL_STEP`; the time reached and the number of samples written.
     """
     n = N_STATE
     n_eval = t_eval.shape[0]
     ys = np.full((n_eval, n), np.nan)
-    work = np.full(n_eval, np.nan)
     K = np.empty((N_STAGES_EXTENDED, n))
     F = np.empty((INTERPOLATOR_POWER, n))
     f = np.empty(n)
@@ -172,6 +152,12 @@ def piece(t0, t_bound, y0, t_eval, rtol, atol, max_step, dense, w0, A, B, C, E3,
     err5 = np.empty(n)
     err3 = np.empty(n)
     buf = np.empty(n)
+    cap = 1024 if dense else 0
+    ts = np.empty(cap + 1)
+    Fs = np.empty((cap, INTERPOLATOR_POWER, n))
+    y_olds = np.empty((cap, n))
+    ts[0] = t0
+    n_steps = 0
 
     rhs(t0, y, f, cst, kinds, pars, tab_t, tab_v, tab_off)
     h_abs_state = _initial_step(t0, y, f, t_bound, max_step, rtol, atol, f_new, cst, kinds, pars,
@@ -179,7 +165,6 @@ def piece(t0, t_bound, y0, t_eval, rtol, atol, max_step, dense, w0, A, B, C, E3,
     nfev = 2
     t = t0
     i_eval = 0
-    S = 0.0  # motor_work's running sum of the sub-intervals' terms
     while True:
         # ---- RungeKutta._step_impl
         min_step = 10 * abs(np.nextafter(t, np.inf) - t)
@@ -192,44 +177,37 @@ def piece(t0, t_bound, y0, t_eval, rtol, atol, max_step, dense, w0, A, B, C, E3,
         step_rejected = False
         while True:
             if h_abs < min_step:
-                return ys, work, nfev, TOO_SMALL_STEP, t, i_eval
+                return ys, ts[:n_steps + 1], Fs[:n_steps], y_olds[:n_steps], nfev, TOO_SMALL_STEP, t, i_eval
             h = h_abs
             t_new = t + h
             if t_new - t_bound > 0:
                 t_new = t_bound
             h = t_new - t
             h_abs = abs(h)
-            # rk_step
+            # rk_step (np.dot: numba hands it to BLAS, as numpy does: the same sums)
             for j in range(n):
                 K[0, j] = f[j]
             for s in range(1, N_STAGES):
+                dy = np.dot(K[:s].T, A[s, :s])
                 for j in range(n):
-                    acc = 0.0
-                    for m in range(s):
-                        acc += K[m, j] * A[s, m]
-                    ytmp[j] = y[j] + acc * h
+                    ytmp[j] = y[j] + dy[j] * h
                 rhs(t + C[s] * h, ytmp, K[s], cst, kinds, pars, tab_t, tab_v, tab_off)
+            acc_b = np.dot(K[:N_STAGES].T, B)
             for j in range(n):
-                acc = 0.0
-                for m in range(N_STAGES):
-                    acc += K[m, j] * B[m]
-                y_new[j] = y[j] + h * acc
+                y_new[j] = y[j] + h * acc_b[j]
             rhs(t + h, y_new, f_new, cst, kinds, pars, tab_t, tab_v, tab_off)
             for j in range(n):
                 K[N_STAGES, j] = f_new[j]
             nfev += N_STAGES
             # DOP853._estimate_error_norm
+            e5 = np.dot(K[:N_STAGES + 1].T, E5)
+            e3 = np.dot(K[:N_STAGES + 1].T, E3)
             for j in range(n):
                 sc = atol + max(abs(y[j]), abs(y_new[j])) * rtol
                 if math.isnan(y[j]) or math.isnan(y_new[j]):
                     sc = math.nan  # np.maximum propagates NaN
-                a5 = 0.0
-                a3 = 0.0
-                for m in range(N_STAGES + 1):
-                    a5 += K[m, j] * E5[m]
-                    a3 += K[m, j] * E3[m]
-                err5[j] = a5 / sc
-                err3[j] = a3 / sc
+                err5[j] = e5[j] / sc
+                err3[j] = e3[j] / sc
             n5 = _norm2(err5)
             n3 = _norm2(err3)
             if n5 == 0 and n3 == 0:
@@ -268,33 +246,28 @@ def piece(t0, t_bound, y0, t_eval, rtol, atol, max_step, dense, w0, A, B, C, E3,
                 for j in range(n):
                     ys[k, j] = buf[j]
             if dense:
-                prev = t_old
-                for k in range(i_eval, j_end):
-                    tk = t_eval[k]
-                    if tk <= t_old:
-                        work[k] = w0 + S
-                    elif tk < t:
-                        S += _gauss(prev, tk, t_old, hd, y_old, F, buf, gl_x, gl_w, cst, kinds, pars,
-                                    tab_t, tab_v, tab_off)
-                        work[k] = w0 + S
-                        prev = tk
-                S += _gauss(prev, t, t_old, hd, y_old, F, buf, gl_x, gl_w, cst, kinds, pars, tab_t,
-                            tab_v, tab_off)
-                for k in range(i_eval, j_end):
-                    if t_eval[k] == t:
-                        work[k] = w0 + S
+                if n_steps == cap:
+                    cap *= 2
+                    ts2 = np.empty(cap + 1)
+                    Fs2 = np.empty((cap, INTERPOLATOR_POWER, n))
+                    y2 = np.empty((cap, n))
+                    ts2[:n_steps + 1] = ts[:n_steps + 1]
+                    Fs2[:n_steps] = Fs[:n_steps]
+                    y2[:n_steps] = y_olds[:n_steps]
+                    ts, Fs, y_olds = ts2, Fs2, y2
+                Fs[n_steps] = F
+                y_olds[n_steps] = y_old
+                n_steps += 1
+                ts[n_steps] = t
         i_eval = j_end
         if t - t_bound >= 0:
-            return ys, work, nfev, OK, t, i_eval
+            return ys, ts[:n_steps + 1], Fs[:n_steps], y_olds[:n_steps], nfev, OK, t, i_eval
 
 
 @njit(cache=True, error_model="numpy")
 def _norm2(x):
-    """``np.linalg.norm(x) ** 2`` (the square of the rounded square root, as scipy)."""
-    s = 0.0
-    for i in range(x.shape[0]):
-        s += x[i] * x[i]
-    r = math.sqrt(s)
+    """``np.linalg.norm(x) ** 2``: the square of the rounded ``sqrt(x . x)``, as scipy."""
+    r = math.sqrt(np.dot(x, x))
     return r * r
 
 
@@ -304,12 +277,11 @@ def _dense_coefficients(t_old, h, y_old, y, f, K, A, C, D, F, ytmp, cst, kinds, 
     """``DOP853._dense_output_impl``: the 3 extra stages into ``K[13:16]``, then ``F``."""
     n = y_old.shape[0]
     for s in range(N_STAGES + 1, N_STAGES_EXTENDED):
+        dy = np.dot(K[:s].T, A[s, :s])
         for j in range(n):
-            acc = 0.0
-            for m in range(s):
-                acc += K[m, j] * A[s, m]
-            ytmp[j] = y_old[j] + acc * h
+            ytmp[j] = y_old[j] + dy[j] * h
         rhs(t_old + C[s] * h, ytmp, K[s], cst, kinds, pars, tab_t, tab_v, tab_off)
+    DK = np.dot(D, K)
     for j in range(n):
         f_old = K[0, j]
         dy = y[j] - y_old[j]
@@ -317,20 +289,43 @@ def _dense_coefficients(t_old, h, y_old, y, f, K, A, C, D, F, ytmp, cst, kinds, 
         F[1, j] = h * f_old - dy
         F[2, j] = 2 * dy - h * (f[j] + f_old)
         for r in range(INTERPOLATOR_POWER - 3):
-            acc = 0.0
-            for m in range(N_STAGES_EXTENDED):
-                acc += D[r, m] * K[m, j]
-            F[3 + r, j] = h * acc
+            F[3 + r, j] = h * DK[r, j]
+
+
+@njit(cache=True, error_model="numpy")
+def dense_at(tq, ts, Fs, y_olds):
+    """``OdeSolution(ts, interpolants)(tq)``, ``(7, n)``: each time on the step ``searchsorted``
+    (side left) puts it in, clipped to the first and last."""
+    n_seg = Fs.shape[0]
+    out = np.empty((N_STATE, tq.shape[0]))
+    buf = np.empty(N_STATE)
+    for k in range(tq.shape[0]):
+        seg = np.searchsorted(ts, tq[k]) - 1
+        seg = min(max(seg, 0), n_seg - 1)
+        _dense_eval(tq[k], ts[seg], ts[seg + 1] - ts[seg], y_olds[seg], Fs[seg], buf)
+        out[:, k] = buf
+    return out
+
+
+class Dense:
+    """A run's interpolants as :func:`twbr_cli.sim.open_loop.motor_work` reads ``sol.sol``: the
+    step boundaries ``ts`` and ``dense(t)`` (7, n)."""
+
+    def __init__(self, ts: np.ndarray, Fs: np.ndarray, y_olds: np.ndarray) -> None:
+        self.ts, self._Fs, self._y_olds = ts, Fs, y_olds
+
+    def __call__(self, t: np.ndarray) -> np.ndarray:
+        return dense_at(np.ascontiguousarray(t, dtype=float), self.ts, self._Fs, self._y_olds)
 
 
 def integrate_piece(cst: np.ndarray, drive: tuple[np.ndarray, ...], x0: np.ndarray, t0: float, t1: float,
-                    t_eval: np.ndarray, rtol: float, atol: float, max_step: float, dense: bool,
-                    w0: float) -> tuple[np.ndarray, np.ndarray, int, int, float, int]:
+                    t_eval: np.ndarray, rtol: float, atol: float, max_step: float,
+                    dense: bool) -> tuple[np.ndarray, Dense | None, int, int, float, int]:
     """:func:`piece` with the packed model (``open_kernels.pack_constants``, ``pack_drive``);
-    returns ``(ys (7, n_eval), work, nfev, status, t reached, samples written)``."""
+    returns ``(ys (7, n_eval), interpolants or None, nfev, status, t reached, samples written)``."""
     A, B, C, E3, E5, D = COEFFICIENTS
-    ys, work, nfev, status, t, done = piece(
+    ys, ts, Fs, y_olds, nfev, status, t, done = piece(
         float(t0), float(t1), np.ascontiguousarray(x0, dtype=float),
         np.ascontiguousarray(t_eval, dtype=float), float(rtol), float(atol), float(max_step), bool(dense),
-        float(w0), A, B, C, E3, E5, D, GL_X, GL_W, cst, *drive)
-    return ys.T, work, int(nfev), int(status), float(t), int(done)
+        A, B, C, E3, E5, D, cst, *drive)
+    return ys.T, Dense(ts, Fs, y_olds) if dense else None, int(nfev), int(status), float(t), int(done)

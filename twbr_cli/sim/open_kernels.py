@@ -1,13 +1,13 @@
-r"""Compiled (numba) right-hand side, torque profiles and motor power of the open loop.
+r"""Compiled (numba) right-hand side and torque profiles of the open loop.
 
-The njit twins of :func:`twbr_cli.sim.open_loop.scalar_rhs`, of the profiles of
-:mod:`twbr_cli.dynamics.torques` and of :func:`twbr_cli.dynamics.models.motor_power`, for the
-compiled DOP853 of :mod:`twbr_cli.sim.dop853`. Each is written in the same arithmetic order as
-its original (``scalar_rhs`` computes ``sin(2 gamma)`` directly and divides by ``det`` and
-``J``, unlike the sweep's :mod:`twbr_cli.sim.batch_kernels`, which multiplies by reciprocals),
-so that a step of the compiled integrator sees the same numbers as a step of ``solve_ivp``
-with the Python right-hand side; ``tests/test_dop853.py`` holds every function here to its
-original at random states and times.
+The njit twins of :func:`twbr_cli.sim.open_loop.scalar_rhs` and of the profiles' scalar
+``at`` (:mod:`twbr_cli.dynamics.torques`), for the compiled DOP853 of
+:mod:`twbr_cli.sim.dop853`. Each is written in the same arithmetic order as its original
+(``scalar_rhs`` computes ``sin(2 gamma)`` directly and divides by ``det`` and ``J``, unlike
+the sweep's :mod:`twbr_cli.sim.batch_kernels`, which multiplies by reciprocals), so that a step
+of the compiled integrator sees the same numbers as a step of ``solve_ivp`` with the Python
+right-hand side; ``tests/test_dop853.py`` holds both to their originals at random states and
+times.
 
 Packing (:func:`pack_constants`, :func:`pack_drive`):
 
@@ -98,38 +98,8 @@ def _table_at(t, ts, vs):
 
 
 @njit(cache=True, error_model="numpy")
-def _interp(t, xs, fs):
-    """``numpy.interp`` at one point (its clamping, its exact-node rule, its slope form)."""
-    n = xs.shape[0]
-    if math.isnan(t):
-        return t
-    if t > xs[n - 1]:
-        return fs[n - 1]
-    if t < xs[0]:
-        return fs[0]
-    if t == xs[n - 1]:
-        return fs[n - 1]
-    lo, hi = 0, n - 1
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if xs[mid] <= t:
-            lo = mid
-        else:
-            hi = mid
-    if t == xs[lo]:
-        return fs[lo]
-    slope = (fs[lo + 1] - fs[lo]) / (xs[lo + 1] - xs[lo])
-    out = slope * (t - xs[lo]) + fs[lo]
-    if math.isnan(out):
-        out = slope * (t - xs[lo + 1]) + fs[lo + 1]
-        if math.isnan(out) and fs[lo] == fs[lo + 1]:
-            out = fs[lo]
-    return out
-
-
-@njit(cache=True, error_model="numpy")
 def torque_at(i, t, kinds, pars, tab_t, tab_v, tab_off):
-    """Motor ``i``'s torque at ``t`` as the profile's scalar ``at`` (what the RHS sees)."""
+    """Motor ``i``'s torque at ``t`` as the profile's scalar ``at``."""
     k = kinds[i]
     if k == KIND_CONSTANT:
         return pars[i, 0]
@@ -147,22 +117,6 @@ def torque_at(i, t, kinds, pars, tab_t, tab_v, tab_off):
         return v0 + slope * (t - start)
     a, b = tab_off[i], tab_off[i + 1]
     return _table_at(t, tab_t[a:b], tab_v[a:b])
-
-
-@njit(cache=True, error_model="numpy")
-def torque_array(i, t, kinds, pars, tab_t, tab_v, tab_off):
-    """Motor ``i``'s torque at ``t`` as the profile's array ``__call__`` (what the work sees):
-    the same as :func:`torque_at` but ramps and tables through ``numpy.interp``'s formula."""
-    k = kinds[i]
-    if k == KIND_RAMP:
-        xs = np.empty(2)
-        fs = np.empty(2)
-        xs[0], xs[1], fs[0], fs[1] = pars[i, 0], pars[i, 1], pars[i, 2], pars[i, 3]
-        return _interp(t, xs, fs)
-    if k == KIND_TABLE:
-        a, b = tab_off[i], tab_off[i + 1]
-        return _interp(t, tab_t[a:b], tab_v[a:b])
-    return torque_at(i, t, kinds, pars, tab_t, tab_v, tab_off)
 
 
 @njit(cache=True, error_model="numpy")
@@ -198,17 +152,6 @@ def rhs(t, x, out, cst, kinds, pars, tab_t, tab_v, tab_off):
 
 
 @njit(cache=True, error_model="numpy")
-def motor_power(t, x, cst, kinds, pars, tab_t, tab_v, tab_off):
-    """``tau1 (phi1dot - gammadot) + tau2 (phi2dot - gammadot)`` [W] as ``models.motor_power``
-    (wheel rates ``(u -+ l thetadot) / r_w``), the torques as the profiles' array form."""
-    r_w, l = cst[9], cst[10]
-    u, thd, gd = x[4], x[5], x[6]
-    t1 = torque_array(0, t, kinds, pars, tab_t, tab_v, tab_off)
-    t2 = torque_array(1, t, kinds, pars, tab_t, tab_v, tab_off)
-    return t1 * ((u - l * thd) / r_w - gd) + t2 * ((u + l * thd) / r_w - gd)
-
-
-@njit(cache=True, error_model="numpy")
 def rhs_many(T, X, cst, kinds, pars, tab_t, tab_v, tab_off):
     """:func:`rhs` at each ``(T[k], X[:, k])``, ``(7, n)`` (for the tests)."""
     out = np.empty_like(X)
@@ -216,13 +159,4 @@ def rhs_many(T, X, cst, kinds, pars, tab_t, tab_v, tab_off):
     for k in range(T.shape[0]):
         rhs(T[k], X[:, k].copy(), buf, cst, kinds, pars, tab_t, tab_v, tab_off)
         out[:, k] = buf
-    return out
-
-
-@njit(cache=True, error_model="numpy")
-def power_many(T, X, cst, kinds, pars, tab_t, tab_v, tab_off):
-    """:func:`motor_power` at each ``(T[k], X[:, k])`` (for the tests)."""
-    out = np.empty(T.shape[0])
-    for k in range(T.shape[0]):
-        out[k] = motor_power(T[k], X[:, k].copy(), cst, kinds, pars, tab_t, tab_v, tab_off)
     return out

@@ -57,6 +57,9 @@ def integrate(
             atol=settings.atol,
             max_step=settings.max_step,
         )
+    # a failure before the first sample leaves solve_ivp's t and y empty lists: make them arrays
+    sol.t = np.asarray(sol.t, dtype=float)
+    sol.y = np.asarray(sol.y, dtype=float).reshape(np.size(x0), -1)
     try:
         check_finite(label, sol.t, sol.y)
     except SimulationError as err:
@@ -140,9 +143,10 @@ def motor_work(dense: Any, t_samples: np.ndarray, params: RobotParams, drive: Dr
     (:func:`twbr_cli.dynamics.models.motor_power`: the torques' generalized forces of
     :func:`twbr_cli.dynamics.models.forcing` times the generalized speeds, from the virtual
     work of the motor torques in the physics notes; ``tests/test_models.py`` holds
-    ``dE/dt = P`` for MM at random states). ``dense`` is the
-    integrator's dense output (``sol.sol``); the grid is every integrator step and every
-    sample, and each sub-interval gets 6-point Gauss-Legendre on the step's interpolant, so
+    ``dE/dt = P`` for MM at random states). ``dense`` is the integrator's dense output
+    (``sol.sol``, or the compiled DOP853's :class:`twbr_cli.sim.dop853.Dense`: its ``ts`` and
+    ``dense(t)``); the grid is every integrator step and every sample, and each sub-interval
+    gets 6-point Gauss-Legendre on the step's interpolant, so
     the quadrature adds nothing to the ODE (the state's steps are unchanged) and its error
     is that of the interpolant (DOP853: order 7), far below the integrator tolerance for a
     smooth torque (the caller splits the run at the torques' breakpoints).
@@ -295,12 +299,11 @@ def _simulate_compiled(kernel: Any, model: Model, params: RobotParams, x0: np.nd
     ts, ys, works = [], [], []
     w0, nfev, x = 0.0, 0, x0
     for a, b, seg_eval, off, n_keep in _pieces(t_eval, edges):
-        y, w, n, status, _, _ = kernel.integrate_piece(cst, packed, x, a, b, seg_eval, settings.rtol,
-                                                       settings.atol, settings.max_step, not idle, w0)
+        y, dense, n, status, _, _ = kernel.integrate_piece(cst, packed, x, a, b, seg_eval, settings.rtol,
+                                                           settings.atol, settings.max_step, not idle)
         if status != kernel.OK or not np.all(np.isfinite(y)):
             return None
-        if idle:
-            w = np.zeros(seg_eval.size)
+        w = np.zeros(seg_eval.size) if idle else w0 + motor_work(dense, seg_eval, params, torques)
         nfev += n
         ts.append(seg_eval[off:off + n_keep])
         ys.append(y[:, off:off + n_keep])
