@@ -35,6 +35,8 @@ LATE_IMPORTS: dict[tuple[str, str], str] = {
     ("sim.closed_loop", "sim.case_kernels"): "the single case's kernel imports numba (heavy): only a "
     "closed-loop case that runs loads it",
     ("sim.batch", "sim.sweep_kernels"): "the vectorised sweep kernels import numba too",
+    ("sim.open_loop", "sim.dop853"): "the compiled DOP853 imports numba (heavy): only a case that runs "
+    "compiled loads it, and the scipy path runs without it",
     ("kinds.mujoco", "sim.mujoco_plant"): "the plant imports mujoco (the optional extra twbr[mujoco]) at "
     "its top; only a MuJoCo case that runs loads it, so twbr without mujoco imports and runs",
 }
