@@ -1,20 +1,37 @@
 """Shared test factories: random states and parameters over the ranges a test asks for, and
-scenario or sweep files written into the test's own temporary folder.
+scenario or sweep files written into the test's own temporary folder; and the expensive
+outputs several tests read, made once per session.
 
 Factories are fixtures (``make_states``, ``make_params``, ``write_file``) so a test names what
 it builds; each takes its generator or seed explicitly, so every test stays reproducible.
+
+How the suite is run (Makefile): ``make test`` is every test not marked ``slow``, ``make
+test-all`` every test; both on every core with pytest-xdist and ``--dist loadgroup``. A test
+that takes more than a few seconds gets ``@pytest.mark.slow`` (it still runs in CI, which runs
+``make test-all``). Session fixtures here (``shipped_run``, ``installed_wheel``) are made once
+per worker: tests that share one carry ``@pytest.mark.xdist_group(NAME)`` with the name given
+in the fixture's docstring, so they land on the same worker and it is made once in all.
 """
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+import sysconfig
 from collections.abc import Callable
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from twbr_cli.dynamics.params import PARAM_KEYS, RobotParams
 from twbr_cli.dynamics.state import N_STATE, Idx
+from twbr_cli.records import ScenarioResult
+from twbr_cli.run.scenario import run_scenario_file
+
+ROOT = Path(__file__).resolve().parents[1]
 
 #: Default ranges of :func:`random_states` (uniform), by state component [SI units, rad].
 STATE_RANGES: dict[str, tuple[float, float]] = {
@@ -63,3 +80,57 @@ def write_file(tmp_path: Path) -> Callable[[str, str], Path]:
         return path
 
     return write
+
+
+@pytest.fixture(scope="session")
+def shipped_run(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], ScenarioResult]:
+    """``shipped_run("paper-closed-loop")``: ``twbr run scenarios/<name>.yaml`` (in process, by
+    :func:`run_scenario_file`: the result and the written folder ``result.out_dir``), run at
+    most once per session and worker. Readers must not change the result or the files. Tests
+    using a scenario carry ``@pytest.mark.xdist_group("<name>")``."""
+    runs: dict[str, ScenarioResult] = {}
+
+    def run(name: str) -> ScenarioResult:
+        if name not in runs:
+            runs[name] = run_scenario_file(ROOT / "scenarios" / f"{name}.yaml", tmp_path_factory.mktemp(name))
+        return runs[name]
+
+    return run
+
+
+@pytest.fixture(scope="session")
+def installed_wheel(tmp_path_factory: pytest.TempPathFactory) -> SimpleNamespace:
+    """twbr built as a wheel and installed alone into a new venv whose dependencies come from
+    this environment's site-packages (no network, no editable checkout on the path), then
+    ``twbr scenarios`` and ``twbr reproduce-paper --out reports -q`` run in an empty folder.
+
+    Returns ``site`` (the venv's site-packages), ``where`` (``twbr_cli.__file__`` as the venv
+    imports it), ``listed`` and ``reproduced`` (the two finished processes) and ``reports``
+    (the folder reproduce-paper wrote). Group: ``xdist_group("installed-wheel")``.
+    """
+    tmp = tmp_path_factory.mktemp("wheel")
+    wheels = tmp / "wheels"
+    subprocess.run([sys.executable, "-m", "pip", "wheel", str(ROOT), "--no-deps", "-q", "-w", str(wheels)],
+                   check=True, capture_output=True, timeout=600)
+    wheel = next(wheels.glob("twbr-*.whl"))
+    venv = tmp / "venv"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True, timeout=120)
+    site = Path(subprocess.run([str(venv / "bin" / "python"), "-c",
+                                "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                               capture_output=True, text=True, check=True).stdout.strip())
+    # The dependencies: this environment's site-packages as a plain path entry (its .pth files,
+    # the editable install's finder among them, are not processed from there).
+    (site / "deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    subprocess.run([sys.executable, "-m", "pip", "--python", str(venv / "bin" / "python"), "install",
+                    "--no-deps", "-q", str(wheel)], check=True, capture_output=True, timeout=600)
+    work = tmp / "elsewhere"
+    work.mkdir()
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+    twbr = str(venv / "bin" / "twbr")
+    where = subprocess.run([str(venv / "bin" / "python"), "-c", "import twbr_cli; print(twbr_cli.__file__)"],
+                           cwd=work, env=env, capture_output=True, text=True, check=True).stdout
+    listed = subprocess.run([twbr, "scenarios"], cwd=work, env=env, capture_output=True, text=True, timeout=120)
+    reproduced = subprocess.run([twbr, "reproduce-paper", "--out", "reports", "-q"], cwd=work, env=env,
+                                capture_output=True, text=True, timeout=1200)
+    return SimpleNamespace(site=site, where=where, listed=listed, reproduced=reproduced,
+                           reports=work / "reports")

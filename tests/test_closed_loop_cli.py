@@ -179,11 +179,13 @@ def test_shipped_paper_closed_loop_scenario() -> None:
 
 
 @pytest.mark.slow
-def test_paper_closed_loop_end_to_end(tmp_path: Path) -> None:
-    """The shipped study: both controllers balance, only the MM-based one tracks."""
-    scenario = ROOT / "scenarios/paper-closed-loop.yaml"
-    res = CliRunner().invoke(app, ["run", str(scenario), "--out", str(tmp_path)])
-    assert res.exit_code == 0, res.output
+@pytest.mark.xdist_group("paper-closed-loop")
+def test_paper_closed_loop_end_to_end(shipped_run) -> None:
+    """The shipped study (``twbr run``'s code path, run once per session by the conftest fixture):
+    every check passes (exit code 0), both controllers balance, only the MM-based one tracks."""
+    result = shipped_run("paper-closed-loop")
+    assert result.passed and not result.simulation_failed  # what `twbr run` turns into exit 0
+    tmp_path = result.out_dir.parent
     summary = json.loads((tmp_path / "paper-closed-loop" / "summary.json").read_text())
     mm, cm = summary["cases"]["MM-controller"]["metrics"], summary["cases"]["CM-controller"]["metrics"]
     assert mm["balanced"] and cm["balanced"]

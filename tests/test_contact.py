@@ -1,8 +1,8 @@
 """Ground contact forces: the numeric ``dynamics_contact.wheel_contact_forces`` against the sympy
 Newton-Euler derivation (``derive.contact_forces``), and physical checks that need neither.
 
-The symbolic derivation takes ~10 s once per process (``derive.contact_forces`` is cached in
-memory).
+The symbolic derivation takes ~10 s; ``derive.contact_forces`` keeps it on disk with the other
+derivations (``derive.cache``), and the slow test below holds that copy to a fresh derivation.
 """
 
 from __future__ import annotations
@@ -65,6 +65,20 @@ def test_newton_euler_residuals_are_the_equations_of_motion() -> None:
     yaw_cm = (Mc * acc - fc)[1]
     modified = s["m_ch"] * s["h"] * sm.sin(s["gamma"]) * s["theta_dot"] * s["u"]
     assert sm.simplify(residuals["yaw"] - yaw_cm - modified) == 0
+
+
+@pytest.mark.slow
+def test_cached_contact_forces_equal_a_fresh_derivation() -> None:
+    """What the other tests read from the disk cache is what the derivation gives now."""
+    sm = pytest.importorskip("sympy")
+    from twbr_cli.derive import contact as derive_contact
+
+    forces, residuals = derive_contact.contact_forces()
+    fresh = derive_contact._compute_contact_forces()
+    for got, want in ((forces, fresh["forces"]), (residuals, fresh["residuals"])):
+        assert set(got) == set(want)
+        for k in want:
+            assert sm.simplify(got[k] - want[k]) == 0, k
 
 
 @pytest.mark.parametrize("p", PARAMS, ids=["table5", "eq14"])

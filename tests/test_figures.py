@@ -10,9 +10,7 @@ import numpy as np
 import pytest
 from matplotlib.text import Text
 
-from twbr_cli.config.scenario import load_scenario
 from twbr_cli.report import figures, figures_closed
-from twbr_cli.run.scenario import run_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -28,8 +26,9 @@ def _check(fig) -> None:
 
 
 @pytest.mark.slow
-def test_open_loop_figures():
-    res = run_scenario(load_scenario(ROOT / "scenarios" / "paper-open-loop.yaml"))
+@pytest.mark.xdist_group("paper-open-loop")
+def test_open_loop_figures(shipped_run):
+    res = shipped_run("paper-open-loop")
     for make in (figures.fig4_path, figures.fig5_panels, figures.fig5_zoom, figures.fig6_energy,
                  figures.contact_figure):
         _check(make(res.cases))
@@ -40,8 +39,9 @@ def test_open_loop_figures():
 
 
 @pytest.mark.slow
-def test_closed_loop_figures():
-    res = run_scenario(load_scenario(ROOT / "scenarios" / "paper-closed-loop.yaml"))
+@pytest.mark.xdist_group("paper-closed-loop")
+def test_closed_loop_figures(shipped_run):
+    res = shipped_run("paper-closed-loop")
     for make in figures_closed.FIGURES.values():
         _check(make(res.cases))
     fig = figures_closed.fig_torques(res.cases)

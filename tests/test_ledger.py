@@ -20,7 +20,6 @@ from twbr_cli.analysis import ledger
 from twbr_cli.analysis.ledger import DIFFERS, FAILS, NOT_CHECKED, REPRODUCES
 from twbr_cli.records import IndexEntry
 from twbr_cli.report import index as report_index
-from twbr_cli.run import paper as run_paper
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -221,9 +220,13 @@ def test_index_renders_the_ledger() -> None:
 
 
 @pytest.mark.slow
-def test_reproduce_paper_writes_a_row_for_every_claim(tmp_path: Path) -> None:
-    out = tmp_path / "reports"
-    assert run_paper.reproduce_paper(ROOT / "scenarios", out) is True
+@pytest.mark.xdist_group("installed-wheel")
+def test_reproduce_paper_writes_a_row_for_every_claim(installed_wheel) -> None:
+    """``twbr reproduce-paper`` of the shipped scenarios (run once, from the installed wheel, by
+    the conftest fixture tests/test_shipped.py also reads): every claim has a row, and the
+    findings the errata record."""
+    assert installed_wheel.reproduced.returncode == 0, installed_wheel.reproduced.stderr  # every study passed
+    out = installed_wheel.reports
     book = json.loads((out / "ledger.json").read_text())
     rows = {r["id"]: r for r in book["claims"]}
     assert list(rows) == CLAIM_IDS

@@ -50,13 +50,14 @@ def short_scenario(folder: Path, name: str = "short", cm_expect: str = "not-cons
 
 
 @pytest.mark.slow
-def test_paper_regression(tmp_path: Path) -> None:
+@pytest.mark.xdist_group("paper-open-loop")
+def test_paper_regression(shipped_run) -> None:
     """scenarios/paper-open-loop.yaml against tests/data/paper-open-loop.json (see its tolerances)."""
     golden = json.loads((DATA / "paper-open-loop.json").read_text())
     tol = golden["tolerances"]
-    result = run_scenario.run_scenario_file(ROOT / "scenarios/paper-open-loop.yaml", tmp_path)
+    result = shipped_run("paper-open-loop")  # run_scenario_file, once per session (conftest)
     assert result.passed
-    summary = json.loads((tmp_path / "paper-open-loop" / "summary.json").read_text())
+    summary = json.loads((result.out_dir / "summary.json").read_text())
     assert summary["scenario"] == golden["scenario"] and summary["passed"] is True
     assert set(summary["cases"]) == set(golden["cases"])
     for cid, want in golden["cases"].items():

@@ -5,10 +5,6 @@ from __future__ import annotations
 
 import importlib.util
 import json
-import os
-import subprocess
-import sys
-import sysconfig
 from pathlib import Path
 
 import pytest
@@ -114,48 +110,30 @@ def test_packaged_copy_is_found_first(tmp_path: Path, monkeypatch: pytest.Monkey
 
 
 @pytest.mark.slow
-def test_wheel_install_lists_and_reproduces_from_any_folder(tmp_path: Path) -> None:
+@pytest.mark.xdist_group("installed-wheel")
+def test_wheel_install_lists_and_reproduces_from_any_folder(installed_wheel) -> None:
     """Build the wheel, install it alone into a new venv whose dependencies come from this
     environment's site-packages (no network, no editable checkout on the path), and run
-    ``twbr scenarios`` and ``twbr reproduce-paper`` from an empty folder."""
-    wheels = tmp_path / "wheels"
-    subprocess.run([sys.executable, "-m", "pip", "wheel", str(ROOT), "--no-deps", "-q", "-w", str(wheels)],
-                   check=True, capture_output=True, timeout=600)
-    wheel = next(wheels.glob("twbr-*.whl"))
-    venv = tmp_path / "venv"
-    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True, timeout=120)
-    site = Path(subprocess.run([str(venv / "bin" / "python"), "-c",
-                                "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-                               capture_output=True, text=True, check=True).stdout.strip())
-    # The dependencies: this environment's site-packages as a plain path entry (its .pth files,
-    # the editable install's finder among them, are not processed from there).
-    (site / "deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
-    subprocess.run([sys.executable, "-m", "pip", "--python", str(venv / "bin" / "python"), "install",
-                    "--no-deps", "-q", str(wheel)], check=True, capture_output=True, timeout=600)
-    work = tmp_path / "elsewhere"
-    work.mkdir()
-    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
-    twbr = str(venv / "bin" / "twbr")
-    where = subprocess.run([str(venv / "bin" / "python"), "-c", "import twbr_cli; print(twbr_cli.__file__)"],
-                           cwd=work, env=env, capture_output=True, text=True, check=True).stdout
+    ``twbr scenarios`` and ``twbr reproduce-paper`` from an empty folder (the conftest fixture
+    ``installed_wheel``; tests/test_ledger.py reads the same reports)."""
+    site, where, listed, proc = (installed_wheel.site, installed_wheel.where, installed_wheel.listed,
+                                 installed_wheel.reproduced)
+    reports = installed_wheel.reports
     assert where.startswith(str(site)), where  # the wheel's package, not the checkout
-    listed = subprocess.run([twbr, "scenarios"], cwd=work, env=env, capture_output=True, text=True, timeout=120)
     assert listed.returncode == 0, listed.stderr
     assert {line.split()[0] for line in listed.stdout.splitlines()} == {
         yaml.safe_load(f.read_text())["name"] for f in FILES}
-    proc = subprocess.run([twbr, "reproduce-paper", "--out", "reports", "-q"], cwd=work, env=env,
-                          capture_output=True, text=True, timeout=1200)
     assert proc.returncode == 0, proc.stderr
     # the paper's studies, and the beyond-the-paper ones whose optional extra is installed (the
     # wheel's venv sees this environment's packages)
     ran = [f for f in FILES if f.name.startswith("paper-")
            or f.name in BEYOND and importlib.util.find_spec(BEYOND[f.name]) is not None]
     names = sorted(yaml.safe_load(f.read_text())["name"] for f in ran)
-    assert sorted(p.name for p in (work / "reports").iterdir() if p.is_dir()) == names
-    assert (work / "reports" / "index.html").is_file()
+    assert sorted(p.name for p in reports.iterdir() if p.is_dir()) == names
+    assert (reports / "index.html").is_file()
     # every ledger link lands on a section its study's page has (paper studies keep their anchors)
-    book = json.loads((work / "reports" / "ledger.json").read_text())
+    book = json.loads((reports / "ledger.json").read_text())
     for claim in book["claims"]:
         page, _, anchor = (claim.get("href") or "").partition("#")
         if anchor:
-            assert f'id="{anchor}"' in (work / "reports" / page).read_text(), claim["href"]
+            assert f'id="{anchor}"' in (reports / page).read_text(), claim["href"]

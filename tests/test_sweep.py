@@ -291,7 +291,7 @@ def test_closed_loop_sweep_varies_controller_separately(
 
 @pytest.mark.slow
 def test_dask_local_cluster_gives_the_same_results(folder: Path) -> None:
-    distributed = pytest.importorskip("distributed")
+    distributed = pytest.importorskip("distributed", reason="needs the dask extra: pip install 'twbr[dask]' (the Makefile installs it)")
     spec = write(folder, "grid.yaml", GRID)
     run_sweep.run_sweep_file(spec, folder / "local", workers=1, )
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,

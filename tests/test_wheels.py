@@ -5,7 +5,6 @@ carries the angles as states; and their place at the end of every trajectory CSV
 from __future__ import annotations
 
 import csv
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,7 +13,6 @@ from scipy.integrate import solve_ivp
 from twbr_cli.dynamics import models
 from twbr_cli.dynamics.params import RobotParams
 from twbr_cli.dynamics.state import Idx
-from twbr_cli.run.scenario import run_scenario_file
 from twbr_cli.sim.open_loop import simulate_open_loop
 from twbr_cli.sim.settings import IntegrationSettings
 from twbr_cli.sim.wheels import WHEEL_COLUMNS, wheel_angles
@@ -82,10 +80,10 @@ def test_non_finite_run_falls_back_to_trapezoids():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("scenario", ["paper-open-loop.yaml", "paper-closed-loop.yaml"])
-def test_every_trajectory_csv_ends_with_the_wheel_angles(tmp_path, scenario):
-    root = Path(__file__).resolve().parents[1]
-    result = run_scenario_file(root / "scenarios" / scenario, tmp_path)
+@pytest.mark.parametrize("scenario", [
+    pytest.param(name, marks=pytest.mark.xdist_group(name)) for name in ("paper-open-loop", "paper-closed-loop")])
+def test_every_trajectory_csv_ends_with_the_wheel_angles(shipped_run, scenario):
+    result = shipped_run(scenario)
     for c in result.cases:
         with open(result.out_dir / f"trajectory-{c.case_id}.csv", encoding="utf-8") as fh:
             rows = list(csv.reader(fh))

@@ -1,19 +1,27 @@
-"""The cache of the slow derivations (Kane, Lagrange, energies, Appendix 2: ~9 s).
+"""The cache of the slow derivations (Kane, Lagrange, energies, Appendix 2: ~9 s; the
+Newton-Euler contact forces: ~8 s).
 
 :func:`_derived` returns everything derived, as a dict of sympy expressions, computed once per
 process and kept as ``srepr`` text in ``$XDG_CACHE_HOME/twbr/derive-<key>.txt`` (default
 ``~/.cache/twbr``); ``<key>`` hashes the source of every module of :mod:`twbr_cli.derive`,
 the sympy version and :data:`PARAM_KEYS`, so a stale cache cannot be read, and a corrupt one
-is rebuilt. ``TWBR_NO_CACHE=1`` bypasses it.
+is rebuilt. ``TWBR_NO_CACHE=1`` bypasses it. :func:`_stored` does the same for any other
+named derivation (``contact-<key>.txt``: :func:`twbr_cli.derive.contact_forces`).
+
+Processes that need a derivation at the same time (the test suite's workers, parallel runs)
+compute it once: the first takes a lock on ``<name>-<key>.lock`` and writes the cache, the
+others wait for the lock and read it.
 """
 
 from __future__ import annotations
 
 import ast
+import contextlib
 import functools
 import hashlib
 import os
 import tempfile
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -30,11 +38,33 @@ def _source() -> bytes:
     return b"".join(path.read_bytes() for path in sorted(Path(__file__).parent.glob("*.py")))
 
 
-def _cache_path() -> Path:
+def _cache_path(name: str = "derive") -> Path:
     src = _source()
     key = hashlib.sha256(src + sm.__version__.encode() + repr(PARAM_KEYS).encode()).hexdigest()[:16]
     base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "twbr"
-    return base / f"derive-{key}.txt"
+    return base / f"{name}-{key}.txt"
+
+
+@contextlib.contextmanager
+def _locked(path: Path) -> Iterator[None]:
+    """Hold an exclusive lock on ``path`` + ``.lock`` (POSIX ``flock``; elsewhere, or when the
+    folder cannot be written, no lock: each process then computes for itself)."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        yield
+        return
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fh = open(path.with_suffix(".lock"), "a")  # noqa: SIM115 - closed below
+    except OSError:
+        yield
+        return
+    try:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        yield
+    finally:
+        fh.close()  # closing releases the lock
 
 
 def _compute_derived() -> dict[str, Any]:
@@ -72,25 +102,42 @@ def _deserialise(text: str) -> dict[str, Any]:
             for k, v in raw.items()}
 
 
-@functools.cache
-def _derived() -> dict[str, Any]:
-    """Everything derived, from the cache when it was written by this exact source."""
-    _require_sympy()
-    use_cache = not os.environ.get("TWBR_NO_CACHE")
-    path = _cache_path()
-    if use_cache and path.is_file():
+def _read(path: Path) -> dict[str, Any] | None:
+    if path.is_file():
         try:
             return _deserialise(path.read_text())
         except Exception:  # a corrupt cache is rebuilt, never trusted
             pass
-    d = _compute_derived()
-    if use_cache:
+    return None
+
+
+def _stored(name: str, compute: Callable[[], dict[str, Any]]) -> dict[str, Any]:
+    """``compute()`` (a dict of sympy expressions, or of such dicts), from the cache file
+    ``<name>-<key>.txt`` when this exact source wrote it, else computed and written there."""
+    _require_sympy()
+    if os.environ.get("TWBR_NO_CACHE"):
+        return compute()
+    path = _cache_path(name)
+    d = _read(path)
+    if d is not None:
+        return d
+    with _locked(path):
+        d = _read(path)  # another process may have written it while this one waited
+        if d is not None:
+            return d
+        d = compute()
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".derive-", suffix=".tmp")
+            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{name}-", suffix=".tmp")
             with os.fdopen(fd, "w") as fh:
                 fh.write(_serialise(d))
             os.replace(tmp, path)
         except OSError:
             pass
     return d
+
+
+@functools.cache
+def _derived() -> dict[str, Any]:
+    """Everything derived, from the cache when it was written by this exact source."""
+    return _stored("derive", _compute_derived)

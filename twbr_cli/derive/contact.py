@@ -1,6 +1,7 @@
 """The ground's forces on the wheels along a motion, by Newton-Euler on the bodies of Sect. 2.1.
 
-Not cached on disk: :func:`contact_forces` is computed once per process (~8 s).
+:func:`contact_forces` (~8 s) is computed once and kept on disk beside the other derivations
+(:func:`twbr_cli.derive.cache._stored`, ``contact-<key>.txt``).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import numpy as np
 
 from ..dynamics.params import PARAM_KEYS, RobotParams
 from ._sympy import sm
+from .cache import _stored
 from .coefficients import _solve_accelerations, modified_term_of
 from .derived import equations
 from .robot import _STATE_ARGS, Robot, build_robot, symbols
@@ -63,6 +65,12 @@ def contact_forces() -> tuple[dict[str, Any], dict[str, Any]]:
         ``{"forward", "pitch", "yaw"}``: the three other equations, ``kinetic - external``
         with these forces put in (zero along a physical motion).
     """
+    d = _stored("contact", _compute_contact_forces)
+    return d["forces"], d["residuals"]
+
+
+def _compute_contact_forces() -> dict[str, dict[str, Any]]:
+    """:func:`contact_forces`, computed (Newton-Euler in sympy), as ``{"forces", "residuals"}``."""
     robot = build_robot()
     s = symbols()
     F1, N = robot.F1, robot.N
@@ -107,7 +115,7 @@ def contact_forces() -> tuple[dict[str, Any], dict[str, Any]]:
     sol = sm.solve(eqs, unknowns, dict=True)[0]
     forces = {name: sm.simplify(sol[sym]) for name, sym in zip(CONTACT_NAMES, unknowns)}
     residuals = {k: sm.simplify(e.subs(sol)) for k, e in others.items()}
-    return forces, residuals
+    return {"forces": forces, "residuals": residuals}
 
 
 @functools.cache

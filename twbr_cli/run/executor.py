@@ -9,7 +9,19 @@ from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures import as_completed as cf_completed
 from typing import Any
 
-from ..errors import InputError, TwbrError
+from ..errors import InputError
+
+#: The one line ``--scheduler`` prints when Dask is not installed (it is an optional extra).
+DASK_MISSING = "--scheduler needs Dask distributed, which is not installed: pip install 'twbr[dask]'"
+
+
+def _distributed() -> Any:
+    """The ``distributed`` module, or an :class:`InputError` (exit 2) naming the extra to install."""
+    try:
+        import distributed
+    except ImportError:
+        raise InputError(DASK_MISSING) from None
+    return distributed
 
 
 class Executor:
@@ -19,10 +31,7 @@ class Executor:
         self.client = None
         self.pool = None
         if scheduler is not None:
-            try:
-                from distributed import Client
-            except ImportError as err:  # pragma: no cover - a dependency
-                raise TwbrError(f"--scheduler needs dask distributed: {err}") from None
+            Client = _distributed().Client
             try:
                 self.client = Client(scheduler, timeout="10s")
             except (OSError, TimeoutError) as err:
@@ -39,8 +48,7 @@ class Executor:
     def map_unordered(self, fn: Any, items: list[Any]):
         """Yield ``(item, result)`` as each finishes."""
         if self.client is not None:
-            from distributed import as_completed
-
+            as_completed = _distributed().as_completed
             futures = {self.client.submit(fn, it, pure=False): it for it in items}
             for fut in as_completed(futures):
                 yield futures[fut], fut.result()
