@@ -24,7 +24,6 @@ from urllib.parse import unquote, urlparse
 import pytest
 
 from twbr_cli.errors import InputError
-from twbr_cli.run.paper import reproduce_paper
 from twbr_cli.run.scenario import run_scenario_file
 from twbr_cli.run.sweep import run_sweep_file
 
@@ -34,7 +33,8 @@ ARGS = ["--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--no-first-
         "--disable-background-networking", "--disable-component-update", "--disable-sync",
         "--disable-extensions", "--mute-audio"]
 
-pytestmark = pytest.mark.slow
+# slow; and on the worker that makes the installed wheel's reports (``pages`` starts from them)
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("installed-wheel")]
 
 SMALL_SWEEP = """\
 name: sweep-small
@@ -81,12 +81,15 @@ def browser():
 
 
 @pytest.fixture(scope="module")
-def pages(tmp_path_factory) -> list[Path]:
+def pages(tmp_path_factory, installed_wheel) -> list[Path]:
     tmp = tmp_path_factory.mktemp("browser")
     scen = tmp / "scenarios"
     shutil.copytree(ROOT / "scenarios", scen)
     out = tmp / "reports"
-    reproduce_paper(scen, out)
+    # reproduce-paper's folder, made once per session (conftest's installed_wheel, which
+    # tests/test_shipped.py and tests/test_ledger.py read too), copied to add the rest to
+    assert installed_wheel.reproduced.returncode == 0, installed_wheel.reproduced.stderr
+    shutil.copytree(installed_wheel.reports, out)
     # every other shipped study too (reproduce-paper runs the paper's and, with their extras, the
     # beyond-the-paper ones): a new kind of page is checked the day it ships
     done = {p.parent.name for p in out.glob("*/index.html")}

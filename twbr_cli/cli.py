@@ -322,7 +322,8 @@ def sweep(
     spec: Annotated[Path, typer.Argument(help="Sweep YAML file.")],
     out: Annotated[Path, typer.Option("--out", help="Folder that receives <sweep name>/.")] = Path("reports"),
     scheduler: Annotated[
-        str | None, typer.Option("--scheduler", help="Dask scheduler address; default: local processes.")
+        str | None, typer.Option("--scheduler", help="Dask scheduler address (needs pip install "
+                                                     "'twbr[dask]'); default: local processes.")
     ] = None,
     workers: Annotated[int | None, typer.Option("--workers", help="Local worker processes.")] = None,
     quiet: Quiet = False,
