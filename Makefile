@@ -26,8 +26,9 @@ reproduce-paper: $(STAMP)
 	$(BIN)/twbr reproduce-paper --scenarios scenarios --out reports
 
 ## The suite to run on every change: every test not marked slow, on every core.
+## (exec: pytest replaces the recipe's sh, so tests see the user's own shell as a parent.)
 test: $(STAMP)
-	$(PYTEST) -m "not slow"
+	exec $(PYTEST) -m "not slow"
 
 ## The same (the name earlier versions used).
 test-fast: test
