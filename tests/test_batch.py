@@ -106,6 +106,7 @@ def test_rk4_error_is_fourth_order() -> None:
     assert 10.0 < errs[0] / errs[1] < 22.0  # 2^4 = 16
 
 
+@pytest.mark.slow  # 4-6 s of CPU: make test-all (CI) runs it, make test leaves it out
 @pytest.mark.parametrize("backend", ["numba", "numpy"])
 def test_closed_loop_batch_matches_single_case(backend: str) -> None:
     """Same ZOH + RK4 scheme as sim_closed_loop.simulate_closed_loop, so equal to rounding (measured 5e-13)."""
@@ -193,6 +194,7 @@ def test_outcome_rules() -> None:
     assert sim_metrics.classify_outcome(0.05, 0.05, 0.1) == 1.0  # a scalar in, a float out
 
 
+@pytest.mark.slow  # 4-6 s of CPU: make test-all (CI) runs it, make test leaves it out
 @pytest.mark.parametrize("backend", ["numba", "numpy"])
 def test_outcome_agrees_between_single_case_and_batch(backend: str) -> None:
     """The same starts classified alike by sim_metrics.closed_loop_metrics and the batch kernels.

@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 from typer.testing import CliRunner
 
 from twbr_cli.cli import app
@@ -95,6 +96,7 @@ def test_bad_input_does_not_clobber_previous_report(tmp_path: Path) -> None:
     assert snapshot(out) == before
 
 
+@pytest.mark.slow  # 4-6 s of CPU: make test-all (CI) runs it, make test leaves it out
 def test_reproduce_paper_command(tmp_path: Path) -> None:
     scen = tmp_path / "scenarios"
     scen.mkdir()
@@ -109,6 +111,7 @@ def test_reproduce_paper_command(tmp_path: Path) -> None:
     assert "FAILED" in (out / "index.html").read_text()
 
 
+@pytest.mark.slow  # 4-6 s of CPU: make test-all (CI) runs it, make test leaves it out
 def test_console_entry_point_subprocess(tmp_path: Path) -> None:
     """``python -m twbr_cli run`` as a real process: exit code and files."""
     out = tmp_path / "out"

@@ -119,6 +119,7 @@ def test_progress_line_as_each_case_starts_and_ends(tmp_path: Path) -> None:
     assert order == sorted(order)
 
 
+@pytest.mark.slow  # 4-6 s of CPU: make test-all (CI) runs it, make test leaves it out
 def test_quiet_prints_nothing_but_keeps_the_exit_code(tmp_path: Path) -> None:
     out = tmp_path / "out"
     res = CliRunner().invoke(app, ["run", str(_scenario(tmp_path)), "--out", str(out), "--quiet"])

@@ -99,6 +99,7 @@ def test_digital_loop_is_the_sliding_mode_loop() -> None:
             assert np.array_equal(cfg.advance(tr.states[:, j], z[:, j], out), z[:, j + 1])
 
 
+@pytest.mark.slow  # 4-6 s of CPU: make test-all (CI) runs it, make test leaves it out
 @pytest.mark.parametrize("limit", [None, 1.5])
 def test_compiled_lqr_equals_control_law(limit) -> None:
     n = 300

@@ -148,6 +148,7 @@ cases:
 """
 
 
+@pytest.mark.slow  # 4-6 s of CPU: make test-all (CI) runs it, make test leaves it out
 def test_lqr_page_has_no_sliding_mode_words(tmp_path: Path) -> None:
     """A study of LQR cases alone: no sliding-variables figure, no sliding-mode implementation
     table, no "nothing regulates u"; with a sliding-mode case beside it they come back."""

@@ -229,6 +229,7 @@ def test_replace_dir_swaps_and_cleans(tmp_path: Path) -> None:
     assert (final / "a").read_text() == "new" and [p.name for p in tmp_path.iterdir()] == ["r"]
 
 
+@pytest.mark.slow  # 4-6 s of CPU: make test-all (CI) runs it, make test leaves it out
 def test_reproduce_paper_index(tmp_path: Path) -> None:
     scen = tmp_path / "scenarios"
     scen.mkdir()

@@ -331,6 +331,7 @@ def test_closed_loop_periods_are_checked(folder: Path, monkeypatch: pytest.Monke
         config_sweep.load_sweep(write(folder, "cl.yaml", text))
 
 
+@pytest.mark.slow  # 4-6 s of CPU: make test-all (CI) runs it, make test leaves it out
 def test_closed_loop_single_path_matches_batch(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """path: single runs sim_closed_loop.simulate_closed_loop per case; the batch path agrees with it."""
     base = _closed_loop_base()
