@@ -291,7 +291,7 @@ def test_closed_loop_sweep_varies_controller_separately(
 
 @pytest.mark.slow
 def test_dask_local_cluster_gives_the_same_results(folder: Path) -> None:
-    distributed = pytest.importorskip("distributed")
+    distributed = pytest.importorskip("distributed", reason="needs the dask extra: pip install 'twbr[dask]' (the Makefile installs it)")
     spec = write(folder, "grid.yaml", GRID)
     run_sweep.run_sweep_file(spec, folder / "local", workers=1, )
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
@@ -331,6 +331,7 @@ def test_closed_loop_periods_are_checked(folder: Path, monkeypatch: pytest.Monke
         config_sweep.load_sweep(write(folder, "cl.yaml", text))
 
 
+@pytest.mark.slow  # 4-6 s of CPU: make test-all (CI) runs it, make test leaves it out
 def test_closed_loop_single_path_matches_batch(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """path: single runs sim_closed_loop.simulate_closed_loop per case; the batch path agrees with it."""
     base = _closed_loop_base()
