@@ -131,12 +131,14 @@ def run(
     Exit codes: 0 every check passed; 1 a declared check failed; 2 bad input (nothing
     written); 3 a case's simulation failed (the other cases and the report are written).
     """
+    from .report.pool import figure_pool
     from .run.scenario import run_scenario_file
 
     console = Console(quiet, as_json)
     try:
-        result = run_scenario_file(scenario, out, on_case=console.case_finished,
-                                   on_case_start=console.case_started)
+        with figure_pool():  # the report's figures drawn on worker processes, stopped after
+            result = run_scenario_file(scenario, out, on_case=console.case_finished,
+                                       on_case_start=console.case_started)
     except TwbrError as err:
         raise _fail(err) from None
     console.study_finished(result)
@@ -195,6 +197,7 @@ def reproduce_paper(
     Exit codes as for run: 0 all passed, 1 a check failed, 2 bad input, 3 a simulation failed.
     """
     from .config.shipped import shipped_dir
+    from .report.pool import figure_pool
     from .run.paper import reproduce_paper as _reproduce
 
     console = Console(quiet, as_json)
@@ -206,8 +209,9 @@ def reproduce_paper(
         console.study_finished(r)
 
     try:
-        ok = _reproduce(folder, out, on_study=on_study, say=console.result,
-                        on_case=console.case_finished, on_case_start=console.case_started)
+        with figure_pool():  # one pool of figure workers for every page, stopped after
+            ok = _reproduce(folder, out, on_study=on_study, say=console.result,
+                            on_case=console.case_finished, on_case_start=console.case_started)
     except TwbrError as err:
         raise _fail(err) from None
     ledger_file = out / "ledger.json"
@@ -338,12 +342,14 @@ def sweep(
     input (nothing written); 3 with --strict, when a sample failed to integrate (the
     report is written all the same).
     """
+    from .report.pool import figure_pool
     from .run.sweep import run_sweep_file
 
     console = Console(quiet, as_json)
     try:
-        result = run_sweep_file(spec, out, scheduler=scheduler, workers=workers,
-                                progress=None if quiet else _SweepBar(spec.stem))
+        with figure_pool():  # the report's figures drawn on worker processes, stopped after
+            result = run_sweep_file(spec, out, scheduler=scheduler, workers=workers,
+                                    progress=None if quiet else _SweepBar(spec.stem))
     except TwbrError as err:
         raise _fail(err) from None
     console.result(describe_sweep(result))

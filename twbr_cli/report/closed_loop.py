@@ -28,7 +28,7 @@ from ..dynamics.params import PARAM_DOC, PARAM_KEYS
 from ..dynamics.state import STATE_LABELS, STATE_UNITS, Idx
 from ..sim.metrics import GAMMA_TOL, TRACKING_FROM
 from .common import contact_sentence, generated, render_page, stylesheet, versions
-from .figures import embed
+from .figures import collect, draw
 from .figures_closed import CHATTER_ZOOM_S, FIGURES, RESIDUAL_FLOOR, styles
 from .lqr import lqr_context, lqr_rows
 from .player import player_html
@@ -153,8 +153,9 @@ def render_closed_loop(
     laws = controller_laws(cases)
     smc = "sliding_mode" in laws
     # a study without a sliding-mode case has no sliding variables to draw
-    drawn = {key: embed(make(cases), fig_format) for key, make in FIGURES.items()
-             if key != "sliding" or smc}
+    # all submitted, then collected: drawn on the figure pool (report.pool) while the next is built
+    drawn = collect({key: draw(make(cases), fig_format) for key, make in FIGURES.items()
+                     if key != "sliding" or smc})
     s = result.scenario
     base = s.params
     param_rows = []

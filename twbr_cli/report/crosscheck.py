@@ -82,7 +82,8 @@ def render_crosscheck(result: ScenarioResult, fig_format: str = "png") -> str:
     figs = {}
     for i, st in enumerate(found):
         ids = [t["case"] for t in st["twbr"]] + [m["case"] for m in st["mujoco"]]
-        figs[f"start{i}"] = figures.embed(start_figure([by_id[k] for k in ids], st), fig_format)
+        figs[f"start{i}"] = figures.draw(start_figure([by_id[k] for k in ids], st), fig_format)
+    figs = figures.collect(figs)  # drawn on the figure pool meanwhile
     other = [c for c in result.cases if not any(c.case_id in (s["label"].split(", ")) for s in found)]
     # the animation in the figures' colours and labels (a MuJoCo case's Model is MM only as what
     # it is checked against, so it is named by its plant)

@@ -28,7 +28,7 @@ from __future__ import annotations
 import base64
 import io
 from collections.abc import Sequence
-from typing import Protocol
+from typing import Any, Protocol
 
 import matplotlib
 
@@ -38,7 +38,7 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from ..dynamics.models import Model
 from ..dynamics.state import Idx
-from . import raster
+from . import pool, raster
 
 #: One colour per model, everywhere (colour-blind safe pair).
 MODEL_COLOURS: dict[Model, str] = {Model.MODIFIED: "#1b6ca8", Model.CONVENTIONAL: "#d95f02"}
@@ -403,15 +403,53 @@ PNG_DPI = 110
 
 def embed(fig: Figure, fmt: str = "png") -> Embedded:
     """The figure as an inline ``data:`` URI (``png``, :func:`twbr_cli.report.raster.png_bytes`
-    at :data:`PNG_DPI`) or as SVG markup (``svg``, every sample kept: a vector can be zoomed)."""
-    buf = io.BytesIO()
+    at :data:`PNG_DPI`) or as SVG markup (``svg``, every sample kept: a vector can be zoomed),
+    drawn now, in process. A page draws through :func:`draw` and :func:`collect` instead."""
+    return draw(fig, fmt, parallel=False).result()
+
+
+class Pending:
+    """A figure being drawn for a page (:func:`draw`); :meth:`result` is its :class:`Embedded`."""
+
+    def __init__(self, drawing: pool.Drawing | None, done: Embedded | None, width: int, height: int) -> None:
+        self._drawing, self._done, self.width, self.height = drawing, done, width, height
+
+    def result(self) -> Embedded:
+        if self._done is None:
+            png = self._drawing.result()
+            self._done = Embedded("data:image/png;base64," + base64.b64encode(png).decode("ascii"))
+            self._done.width, self._done.height = self.width, self.height
+            self._drawing = None
+        return self._done
+
+
+def draw(fig: Figure, fmt: str = "png", parallel: bool = True) -> Pending:
+    """Start embedding ``fig`` (as :func:`embed`): a PNG goes to the workers of the current
+    :func:`twbr_cli.report.pool.figure_pool` when ``parallel`` (else, and for SVG, it is drawn
+    now). Build all of a page's figures with it, then :func:`collect` them: the workers draw
+    while the next figure is built. ``fig`` must not change afterwards."""
+    w, h = fig.get_size_inches()
+    width, height = round(w * CSS_PX_PER_INCH), round(h * CSS_PX_PER_INCH)
     if fmt == "svg":
+        buf = io.BytesIO()
         fig.savefig(buf, format="svg")
         text = buf.getvalue().decode("utf-8")
         out = Embedded(text[text.index("<svg"):])
-    else:
-        png = raster.png_bytes(fig, PNG_DPI)  # laid out and drawn once, dense lines reduced
-        out = Embedded("data:image/png;base64," + base64.b64encode(png).decode("ascii"))
-    w, h = fig.get_size_inches()
-    out.width, out.height = round(w * CSS_PX_PER_INCH), round(h * CSS_PX_PER_INCH)
-    return out
+        out.width, out.height = width, height
+        return Pending(None, out, width, height)
+    # laid out and drawn once, dense lines reduced (raster.png_bytes), here or in a worker
+    drawing = pool.submit(fig, PNG_DPI) if parallel else pool.Drawing(None, None, PNG_DPI,
+                                                                       png=raster.png_bytes(fig, PNG_DPI))
+    return Pending(drawing, None, width, height)
+
+
+def collect(value: Any) -> Any:
+    """``value`` with every :class:`Pending` in it (at any depth of dicts, lists and tuples)
+    replaced by its :class:`Embedded`, waiting for the workers; raises what drawing raised."""
+    if isinstance(value, Pending):
+        return value.result()
+    if isinstance(value, dict):
+        return {k: collect(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return type(value)(collect(v) for v in value)
+    return value

@@ -132,15 +132,15 @@ def render_open_loop(
     """The open-loop report of one scenario, as a self-contained HTML string."""
     driven = [c for c in result.cases if c.failure is None and c.metrics.get("work_final") is not None
               and _torque_words(c.case)[2]]
-    drawn = {
-        "torques": figures.embed(figures.torque_figure(driven), fig_format) if driven else "",
-        "fig4": figures.embed(figures.fig4_path(result.cases), fig_format),
-        "fig5": figures.embed(figures.fig5_panels(result.cases), fig_format),
-        "fig5_zoom": figures.embed(figures.fig5_zoom(result.cases), fig_format),
-        "fig6": figures.embed(figures.fig6_energy(result.cases), fig_format),
-        "contact": figures.embed(figures.contact_figure(result.cases), fig_format),
-        "contact_zoom": figures.embed(figures.contact_figure(result.cases, t_max=CONTACT_ZOOM_S), fig_format),
-    }
+    drawn = figures.collect({  # all submitted, then collected: drawn on the figure pool
+        "torques": figures.draw(figures.torque_figure(driven), fig_format) if driven else "",
+        "fig4": figures.draw(figures.fig4_path(result.cases), fig_format),
+        "fig5": figures.draw(figures.fig5_panels(result.cases), fig_format),
+        "fig5_zoom": figures.draw(figures.fig5_zoom(result.cases), fig_format),
+        "fig6": figures.draw(figures.fig6_energy(result.cases), fig_format),
+        "contact": figures.draw(figures.contact_figure(result.cases), fig_format),
+        "contact_zoom": figures.draw(figures.contact_figure(result.cases, t_max=CONTACT_ZOOM_S), fig_format),
+    })
     s = result.scenario
     models_present = {c.model for c in result.cases}
     return render_page(

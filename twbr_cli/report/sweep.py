@@ -18,7 +18,7 @@ from .. import __version__
 from ..records import SweepResult, SweepSpec
 from ..sim.metrics import GAMMA_TOL, OUTCOME_HELD, OUTCOME_WINDOW, OUTCOMES
 from .common import generated, render_page, stylesheet
-from .figures import embed
+from .figures import collect, draw
 from .quantities import DIVERGED_ABOVE, diverged, label, name
 
 
@@ -310,30 +310,31 @@ def render_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepRe
                       mark=_base_point(result, h["x"], h["y"]), notes=notes,
                       t_end=t_end if "outcome" in table else None)
         entry = {"title": f"{name(h['value'])} over {name(h['x'])} and {name(h['y'])}",
-                 "short": f"map of {h['value']}", "src": embed(fig), "rows": None,
+                 "short": f"map of {h['value']}", "src": draw(fig), "rows": None,
                  "notes": " ".join(notes), "compare_src": None}
         if compared is not None and spec.compare is not None and h["value"] in compared:
             other_notes: list[str] = []
             other = heatmap(compared, h["x"], h["y"], h["value"], bins,
                             mark=_base_point(result, h["x"], h["y"]), notes=other_notes,
                             t_end=t_end if "outcome" in compared else None)
-            entry.update(compare_src=embed(other), compare_name=spec.compare.name,
+            entry.update(compare_src=draw(other), compare_name=spec.compare.name,
                          compare_notes=" ".join(other_notes))
         figures.append(entry)
     for s in spec.report.get("success", []):
         fig, rows = success_curve(table, s["x"], s.get("bins", 10))
         figures.append({"title": f"success rate against {name(s['x'])}", "short": f"success by {s['x']}",
-                        "src": embed(fig), "rows": rows, "x_label": label(s["x"]),
+                        "src": draw(fig), "rows": rows, "x_label": label(s["x"]),
                         "notes": "", "compare_src": None})
     for c in spec.report.get("curves", []):
         fig = curve(table, c["x"], c["y"], c.get("group"), bool(c.get("logx")), bool(c.get("logy")))
         figures.append({"title": f"{name(c['y'])} against {name(c['x'])}", "short": f"{c['y']} by {c['x']}",
-                        "src": embed(fig), "rows": None, "notes": "", "compare_src": None})
+                        "src": draw(fig), "rows": None, "notes": "", "compare_src": None})
     for c in spec.report.get("scatter", []):
         fig = scatter(table, c["x"], c["y"], bool(c.get("logy")))
         figures.append({"title": f"{name(c['y'])} against {name(c['x'])}, one point per sample",
-                        "short": f"{c['y']} vs {c['x']}", "src": embed(fig),
+                        "short": f"{c['y']} vs {c['x']}", "src": draw(fig),
                         "rows": None, "notes": "", "compare_src": None})
+    figures = collect(figures)  # all submitted above, drawn on the figure pool meanwhile
     for i, f in enumerate(figures):
         f["anchor"] = f"fig-{i + 1}"
     metric, below = spec.success

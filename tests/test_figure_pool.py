@@ -1,0 +1,86 @@
+"""The figure pool (twbr_cli/report/pool.py): a page drawn on worker processes carries the same
+PNG bytes as one drawn in process, an error while drawing in a worker is the serial path's
+error, ``TWBR_SERIAL_FIGURES=1`` draws in process, and no worker outlives its block."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import pytest
+from matplotlib.figure import Figure
+
+from twbr_cli.config.scenario import load_scenario
+from twbr_cli.report import figures, pool
+from twbr_cli.run.scenario import run_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+
+needs_fork = pytest.mark.skipif(not pool.parallel_possible(), reason="no fork start method, or forced serial")
+
+
+def _short_paper_study():
+    """The shipped open-loop paper study, 1 s instead of 100 s (the same figures, drawn faster)."""
+    s = load_scenario(ROOT / "scenarios" / "paper-open-loop.yaml")
+    short = dataclasses.replace(s.settings, t_end=1.0)
+    s = dataclasses.replace(s, settings=short,
+                            cases=tuple(dataclasses.replace(c, settings=short) for c in s.cases))
+    return run_scenario(s)
+
+
+def _small_figure() -> Figure:
+    """A fresh figure each call (a figure laid out once lays out slightly otherwise again)."""
+    fig = Figure(figsize=(2, 1), layout="constrained")
+    fig.add_subplot().plot([0, 1], [1, 0])
+    return fig
+
+
+def _bad_figure() -> Figure:
+    fig = Figure(figsize=(2, 1), layout="constrained")
+    fig.add_subplot().set_title(r"$\frac{$")  # unbalanced mathtext: fails when drawn
+    return fig
+
+
+@needs_fork
+def test_study_figures_drawn_on_workers_have_the_serial_bytes() -> None:
+    cases = _short_paper_study().cases
+    makers = (figures.fig4_path, figures.fig6_energy, figures.contact_figure)  # the lighter ones
+    serial = [figures.embed(make(cases)) for make in makers]
+    with pool.figure_pool(workers=2):
+        parallel = figures.collect({make.__name__: figures.draw(make(cases)) for make in makers})
+        started = pool._active.executor is not None
+        processes = list(pool._active.executor._processes.values()) if started else []
+    assert started, "the figures went to the workers"
+    assert list(parallel.values()) == serial and all(s.startswith("data:image/png") for s in serial)
+    assert [(p.width, p.height) for p in parallel.values()] == [(s.width, s.height) for s in serial]
+    assert processes and not any(p.is_alive() for p in processes)  # stopped with the block
+
+
+@needs_fork
+def test_worker_error_is_the_serial_error() -> None:
+    with pytest.raises(ValueError) as serial:
+        figures.embed(_bad_figure())
+    with pytest.raises(ValueError) as parallel, pool.figure_pool(workers=2):
+        drawn = [figures.draw(_bad_figure()), figures.draw(_bad_figure())]
+        assert pool._active.executor is not None
+        figures.collect(drawn)
+    assert str(parallel.value) == str(serial.value)
+    assert pool._active is None  # the block ended on the error, its pool with it
+
+
+def test_env_var_draws_in_process(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv(pool.SERIAL_ENV, "1")
+    assert not pool.parallel_possible()
+    with pool.figure_pool(workers=2):
+        assert pool._active is None
+        drawn = [figures.draw(_small_figure()), figures.draw(_small_figure())]
+        assert all(d._drawing._png is not None for d in drawn)  # drawn already, here
+        assert figures.collect(drawn) == [figures.embed(_small_figure())] * 2
+
+
+@needs_fork
+def test_lone_figure_drawn_in_process() -> None:
+    with pool.figure_pool(workers=2):
+        one = figures.collect({"only": figures.draw(_small_figure())})
+        assert pool._active.executor is None  # no process started for one figure
+    assert one == {"only": figures.embed(_small_figure())} and one["only"].width == 200
