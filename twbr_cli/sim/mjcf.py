@@ -45,7 +45,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
@@ -135,6 +134,10 @@ def mjcf_xml(p: RobotParams, s: MujocoSettings = MujocoSettings(), name: str = "
     ``x0`` (twbr's state, optional) adds a keyframe ``initial`` with the state on MuJoCo's
     joints (:func:`initial_qpos_qvel`) and ``tau`` as its controls.
     """
+    # here, not at the top: xml.sax.saxutils imports urllib.request, http.client and ssl (about
+    # 70 ms), which every command importing this module paid for one quoted model name
+    from xml.sax.saxutils import quoteattr
+
     r, l, h = float(p.r_w), float(p.l), float(p.h)
     wheel_w = min(0.3 * r, 0.8 * l)
     key = ""
