@@ -28,6 +28,7 @@ worker's traceback is chained as its cause).
 from __future__ import annotations
 
 import ctypes
+import gc
 import multiprocessing
 import os
 import pickle
@@ -66,6 +67,7 @@ def parallel_possible() -> bool:
 def _worker_init(parent: int) -> None:
     """In each worker: die with the parent (Linux), leave Ctrl-C to the parent."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    gc.freeze()  # the inherited heap: the worker's collections skip it (no scans, no page copies)
     if sys.platform.startswith("linux"):
         libc = ctypes.CDLL(None, use_errno=True)
         libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
