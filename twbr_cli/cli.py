@@ -211,12 +211,13 @@ def run(
     written); 3 a case's simulation failed (the other cases and the report are written);
     130 interrupted (Ctrl-C, SIGTERM, SIGHUP: the previous report is kept).
     """
+    from .report.pool import figure_pool
     from .run.scenario import run_scenario_file
 
     console = Console(quiet, as_json)
     _kept(f"no new report was put in place; what {out} held before is as it was")
     try:
-        with forced(force):
+        with forced(force), figure_pool():  # the report's figures drawn on worker processes, stopped after
             result = run_scenario_file(scenario, out, on_case=console.case_finished,
                                        on_case_start=console.case_started)
     except TwbrError as err:
@@ -281,6 +282,7 @@ def reproduce_paper(
     Exit codes as for run: 0 all passed, 1 a check failed, 2 bad input, 3 a simulation failed.
     """
     from .config.shipped import shipped_dir
+    from .report.pool import figure_pool
     from .run.paper import reproduce_paper as _reproduce
 
     console = Console(quiet, as_json)
@@ -294,7 +296,7 @@ def reproduce_paper(
     _kept(f"the studies finished before it are in place in {out}; the one running was discarded "
           "(its previous report is as it was)")
     try:
-        with forced(force):
+        with forced(force), figure_pool():  # one pool of figure workers for every page, stopped after
             ok = _reproduce(folder, out, on_study=on_study, say=console.result,
                             on_case=console.case_finished, on_case_start=console.case_started)
     except TwbrError as err:
@@ -434,13 +436,14 @@ def sweep(
     report is written all the same); 130 interrupted (Ctrl-C, SIGTERM, SIGHUP): the
     finished chunks are kept and the same command resumes from them.
     """
+    from .report.pool import figure_pool
     from .run.sweep import run_sweep_file
 
     console = Console(quiet, as_json)
     _kept(f"finished chunks are kept under {out} (a .<name>.partial folder); run the same command "
           "to resume")
     try:
-        with forced(force):
+        with forced(force), figure_pool():  # the report's figures drawn on worker processes, stopped after
             result = run_sweep_file(spec, out, scheduler=scheduler, workers=workers,
                                     progress=_SweepBar(spec.stem, quiet))
     except TwbrError as err:
