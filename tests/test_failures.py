@@ -138,6 +138,33 @@ success: {metric: balanced}
 """
 
 
+def test_open_loop_failing_in_its_first_step_keeps_x0_and_its_columns(tmp_path: Path) -> None:
+    """A torque of 1e300 N m from t = 0 (past the soft limits with --force) fails DOP853 in its
+    first step: exit 3, one line, and the failed case's CSV holds x0 with every column (the
+    torques at t = 0, W = 0), not an internal error."""
+    scenario = _write(tmp_path, "first-step.yaml", """\
+        name: first-step
+        params: {base: table5}
+        initial_state: {x: 0, y: 0, theta: 0, gamma: 0.3, u: 0, theta_dot: 0, gamma_dot: 0}
+        integration: {t_end: 1, sample_dt: 0.01}
+        tau: {tau1: {step: {at: 0.5, before: 1.0e300, after: 0}}, tau2: 0}
+        cases:
+          - id: MM
+            model: modified
+            expect: work-energy
+            tolerance: 1.0e-6
+        """)
+    out = tmp_path / "out"
+    res = CliRunner().invoke(app, ["run", str(scenario), "--out", str(out), "--force", "-q"])
+    assert res.exit_code == EXIT_SIMULATION_FAILED, res.output
+    assert "Traceback" not in res.output and "internal error" not in res.output
+    rows = _rows(out / "first-step" / "trajectory-MM.csv")
+    assert len(rows) == 1 and float(rows[0]["t"]) == 0.0
+    assert float(rows[0]["tau1"]) == 1.0e300 and float(rows[0]["work"]) == 0.0
+    summary = json.loads((out / "first-step" / "summary.json").read_text())
+    assert summary["cases"]["MM"]["status"] == "simulation failed"
+
+
 @pytest.mark.parametrize(("flags", "code"), [([], EXIT_OK), (["--strict"], EXIT_SIMULATION_FAILED)])
 def test_sweep_failed_samples_are_data_unless_strict(tmp_path: Path, flags: list[str], code: int) -> None:
     _write(tmp_path, "base.yaml", BASE)

@@ -175,7 +175,9 @@ class OpenLoop(CaseKind):
 
     def failed(self, case: Case, err: Any, seconds: float) -> CaseResult:
         traj = err.trajectory
-        if traj is None or "work" not in traj.extra:  # the simulator kept nothing: x0 alone
+        # the simulator kept nothing (no trajectory, or one without a sample: a failure in the
+        # first step): x0 alone, with the torques at t = 0 and no work, so the CSV keeps its columns
+        if traj is None or traj.t.size == 0 or "work" not in traj.extra:
             drive = case.options if case.options is not None else None
             t = np.zeros(1)
             tau1, tau2 = drive(t) if drive is not None else (np.full(1, case.tau[0]), np.full(1, case.tau[1]))
