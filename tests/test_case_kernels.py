@@ -133,16 +133,17 @@ def test_kernels_compile_where_no_cache_location_is_writable(monkeypatch) -> Non
     ``cache=True`` at import; the kernels then compile uncached instead of failing the import."""
     import numba
 
-    from twbr_cli.sim import case_kernels
+    from twbr_cli.sim import jit as sim_jit
 
     uncached = []
+    real_njit = numba.njit
 
     def njit(*args, **kwargs):
         if kwargs.get("cache"):
             raise RuntimeError("cannot cache function 'f': no locator available for file 'case_kernels.py'")
         uncached.append(args)
-        return numba.njit(*args, **kwargs)
+        return real_njit(*args, **kwargs)
 
-    monkeypatch.setattr(case_kernels, "njit", njit)
-    double = case_kernels._compiled(lambda v: 2.0 * v)
+    monkeypatch.setattr(numba, "njit", njit)
+    double = sim_jit.njit(lambda v: 2.0 * v)
     assert double(1.5) == 3.0 and len(uncached) == 1

@@ -56,6 +56,7 @@ from ..dynamics.params import PARAM_KEYS, RobotParams
 from ..dynamics.state import N_STATE, Idx
 from . import metrics
 from .closed_loop import plant_step
+from .jit import numba_available as _numba_available
 from .metrics import GAMMA_TOL, OUTCOME_WINDOW, TRACKING_FROM, classify_outcome
 from .rk4 import rk4_step
 
@@ -149,14 +150,6 @@ def _resolve_backend(backend: str) -> str:
     if backend == "auto":
         return "numba" if _numba_available() else "numpy"
     return backend
-
-
-def _numba_available() -> bool:
-    try:
-        import numba  # noqa: F401
-    except ImportError:  # pragma: no cover - numba is a dependency
-        return False
-    return True
 
 
 # --------------------------------------------------------------------------------------

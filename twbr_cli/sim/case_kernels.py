@@ -32,21 +32,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from ..dynamics.params import RobotParams
-
-
-def _compiled(fn):
-    """``njit`` with numba's disk cache (next to this file, or where numba falls back when the
-    install is read-only: ``NUMBA_CACHE_DIR``, else the user's cache directory); where no cache
-    location is writable at all, numba refuses ``cache=True`` at import, so compile in each
-    process instead (a few seconds a run) rather than fail."""
-    try:
-        return njit(cache=True)(fn)
-    except RuntimeError:  # "cannot cache function ...: no locator available for file ..."
-        return njit(fn)
-
+from .jit import njit
 
 #: Laws of :func:`closed_loop_case` (its ``law`` argument).
 LAW_SLIDING_MODE = 0
@@ -76,7 +64,7 @@ def model_constants(p: RobotParams) -> np.ndarray:
     ])
 
 
-@_compiled
+@njit
 def _sq(v, cst):
     """``v**2`` as numpy computes it for a scalar: libm's ``pow(v, 2.0)``, which differs from
     ``v * v`` in the last bit for about 1 value in 1000. The exponent comes from ``cst`` at run
@@ -84,7 +72,7 @@ def _sq(v, cst):
     return math.pow(v, cst[11])
 
 
-@_compiled
+@njit
 def _trig(g, cst):
     """What the equations need of the tilt: ``sin, cos, sin 2g, sin^2, cos^2``."""
     s = math.sin(g)
@@ -92,7 +80,7 @@ def _trig(g, cst):
     return s, co, math.sin(2.0 * g), _sq(s, cst), _sq(co, cst)
 
 
-@_compiled
+@njit
 def _speeds(tr, u, thd, gd, thd_sq, gd_sq, cst, c, tau1, tau2):
     """``(udot, thddot, gddot)``: :func:`models.speed_derivatives` operation for operation
     (``tr`` from :func:`_trig`, ``thd_sq, gd_sq`` the squared rates)."""
@@ -111,7 +99,7 @@ def _speeds(tr, u, thd, gd, thd_sq, gd_sq, cst, c, tau1, tau2):
     return (A * f_u - B * f_g) / det, f_th / J, (M_u * f_g - B * f_u) / det
 
 
-@_compiled
+@njit
 def _deriv(th, g, u, thd, gd, cst, c, tau1, tau2):
     """Derivative of ``(x, y, theta, gamma, u, thetadot, gammadot, W)``: ``models.rhs`` and
     ``models.motor_power``."""
@@ -123,7 +111,7 @@ def _deriv(th, g, u, thd, gd, cst, c, tau1, tau2):
     return u * math.cos(th), u * math.sin(th), thd, gd, ud, thdd, gdd, power
 
 
-@_compiled
+@njit
 def _rk4(x, y, th, g, u, thd, gd, w, h, cst, c, tau1, tau2):
     """One step of :func:`rk4_step` over the 8 integrated quantities, torques held."""
     a0, a1, a2, a3, a4, a5, a6, a7 = _deriv(th, g, u, thd, gd, cst, c, tau1, tau2)
@@ -150,7 +138,7 @@ def _rk4(x, y, th, g, u, thd, gd, w, h, cst, c, tau1, tau2):
     )
 
 
-@_compiled
+@njit
 def _switch(s, phi):
     """``np.sign(s)`` (``phi = 0``) or ``np.clip(s / phi, -1, 1)``; NaN stays NaN in both."""
     if phi > 0.0:
@@ -165,7 +153,7 @@ def _switch(s, phi):
     return 0.0 * s
 
 
-@_compiled
+@njit
 def _clip(v, limit):
     """``np.clip(v, -limit, limit)`` (NaN stays NaN)."""
     if v != v:
@@ -173,7 +161,7 @@ def _clip(v, limit):
     return min(limit, max(-limit, v))
 
 
-@_compiled
+@njit
 def _sliding_mode(th, g, u, thd, gd, xi, xi_d, u_d, th_d, cst, c, G, thd_ref, g_ref, phi, limit):
     """``(tau1, tau2, tau_v, tau_w, s1, s2, s3, udot_d)``: ``control.sliding_mode.control_law``
     with the coefficients probed as ``models.control_affine_terms`` probes them."""
@@ -218,7 +206,7 @@ def _sliding_mode(th, g, u, thd, gd, xi, xi_d, u_d, th_d, cst, c, G, thd_ref, g_
     return tau1, tau2, tau_v, tau_w, s1, s2, s3, udot_d
 
 
-@_compiled
+@njit
 def _lqr(th, g, u, thd, gd, xi, xi_d, u_d, th_d, K, thd_ref, limit):
     """``(tau1, tau2, tau_v, tau_w, s1, s2, s3, udot_d)``: ``control.lqr.control_law``
     (``K (2, 6)``; the sliding variables NaN, ``udot_d = 0``)."""
@@ -239,21 +227,21 @@ def _lqr(th, g, u, thd, gd, xi, xi_d, u_d, th_d, K, thd_ref, limit):
     return tau1, tau2, tau1c + tau2c, tau1c - tau2c, math.nan, math.nan, math.nan, 0.0 * tau1c
 
 
-@_compiled
+@njit
 def _low(a, b):
     if b != b:  # as sim.closed_loop._low: a NaN series stays NaN
         return b
     return b if b < a else a  # Python's min(a, b)
 
 
-@_compiled
+@njit
 def _high(a, b):
     if b != b:
         return b
     return b if b > a else a  # Python's max(a, b)
 
 
-@_compiled
+@njit
 def closed_loop_case(x0, z0, pc, cp, law, kc, ck, G, K, thd_ref, g_ref, phi, limit, dt, n_ctrl, out_idx,
                      substeps):
     """The digital closed loop of one case, as ``simulate_closed_loop(..., integrator="rk4")``.

@@ -39,6 +39,7 @@ from ..dynamics import models
 from ..dynamics.models import Model
 from ..dynamics.params import PARAM_KEYS, RobotParams
 from ..dynamics.state import N_STATE
+from .jit import numba_available as _numba_available
 from .open_loop import integrate
 from .rk4 import rk4_step
 from .settings import IntegrationSettings, SimulationError, Trajectory, check_finite
@@ -278,14 +279,6 @@ def simulate_closed_loop(
     extra["abs_work"] = np.array([abs_work])
     return Trajectory(t=settings.sample_times(), states=states, model=plant_model, params=plant_params,
                       extra=extra, nfev=4 * substeps * n_ctrl if integrator == "rk4" else 0)
-
-
-def _numba_available() -> bool:
-    try:
-        import numba  # noqa: F401
-    except ImportError:  # pragma: no cover - numba is a dependency
-        return False
-    return True
 
 
 def _scalar(*values: Any) -> bool:

@@ -31,9 +31,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 from scipy.integrate._ivp import dop853_coefficients as _coef
 
+from .jit import njit
 from .open_kernels import N_STATE, pack_constants, pack_drive, rhs  # noqa: F401 (re-exported)
 
 N_STAGES = _coef.N_STAGES  # 12

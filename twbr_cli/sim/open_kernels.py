@@ -25,11 +25,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from ..dynamics import models
 from ..dynamics.params import RobotParams
 from ..dynamics.torques import Constant, Drive, Ramp, Sine, Step, Table, TorqueProfile
+from .jit import njit
 
 KIND_CONSTANT, KIND_SINE, KIND_STEP, KIND_RAMP, KIND_TABLE = 0, 1, 2, 3, 4
 N_STATE = 7

@@ -50,7 +50,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from .batch_kernels import (
     LAW_LQR,
@@ -61,6 +60,7 @@ from .batch_kernels import (
     _energy_sc,
     _lqr,
 )
+from .jit import njit
 from .vec_math import SINCOS_MAX, sincos
 
 #: Cases stepped together (a multiple of the widest vector, 8 doubles; 16 measured fastest on

@@ -35,7 +35,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from .jit import njit
 
 #: Largest ``|x|`` for which :func:`sincos` is held to the C library (``2^20 pi/2``).
 SINCOS_MAX = 1048576.0 * (math.pi / 2.0)

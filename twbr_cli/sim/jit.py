@@ -1,0 +1,39 @@
+"""numba for every compiled kernel of :mod:`twbr_cli.sim`: one place that says whether numba
+imports and how a kernel is compiled.
+
+:func:`njit` is ``numba.njit`` with its disk cache (next to the kernel's module, or where numba
+falls back when the install is read-only: ``NUMBA_CACHE_DIR``, else the user's cache directory).
+Where no cache location is writable at all, numba refuses ``cache=True`` when the module is
+imported; the kernel is then compiled in each process instead (a few seconds a run) rather
+than the import failing. numba itself is imported on the first decoration, so this module is
+light to import (:func:`numba_available` asks without compiling anything).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+def numba_available() -> bool:
+    """Whether numba imports (it is a dependency; the numpy and scipy paths run without it)."""
+    try:
+        import numba  # noqa: F401
+    except ImportError:  # pragma: no cover - numba is a dependency
+        return False
+    return True
+
+
+def njit(fn: Any = None, **options: Any) -> Any:
+    """``numba.njit(fn, cache=True, **options)``, or without the cache where numba can put it
+    nowhere. Used as ``@njit`` or ``@njit(fastmath=..., inline=...)``."""
+    import numba
+
+    options.pop("cache", None)
+
+    def compile_(f: Any) -> Any:
+        try:
+            return numba.njit(cache=True, **options)(f)
+        except RuntimeError:  # "cannot cache function ...: no locator available for file ..."
+            return numba.njit(**options)(f)
+
+    return compile_ if fn is None else compile_(fn)
