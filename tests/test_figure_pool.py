@@ -5,6 +5,8 @@ error, ``TWBR_SERIAL_FIGURES=1`` draws in process, and no worker outlives its bl
 from __future__ import annotations
 
 import dataclasses
+import os
+import signal
 from pathlib import Path
 
 import pytest
@@ -84,3 +86,35 @@ def test_lone_figure_drawn_in_process() -> None:
         one = figures.collect({"only": figures.draw(_small_figure())})
         assert pool._active.executor is None  # no process started for one figure
     assert one == {"only": figures.embed(_small_figure())} and one["only"].width == 200
+
+
+def _stop_signalled(monkeypatch: pytest.MonkeyPatch) -> list[str]:
+    """``_Pool.close`` with a SIGINT arriving in its middle; returns what happened, in order."""
+    real, seen = pool._Pool.close, []
+
+    def close(self) -> None:
+        os.kill(os.getpid(), signal.SIGINT)
+        seen.append("signalled")
+        real(self)
+        seen.append("stopped")
+
+    monkeypatch.setattr(pool._Pool, "close", close)
+    return seen
+
+
+@needs_fork
+def test_a_signal_while_the_workers_stop_comes_after_they_have_stopped(monkeypatch: pytest.MonkeyPatch) -> None:
+    seen = _stop_signalled(monkeypatch)
+    with pytest.raises(KeyboardInterrupt), pool.figure_pool(workers=2):
+        pool.submit(_small_figure(), 50), pool.submit(_small_figure(), 50)
+        executor = pool._active.executor
+    assert seen == ["signalled", "stopped"] and executor._shutdown_thread and pool._active is None
+
+
+@needs_fork
+def test_a_signal_while_the_workers_stop_after_an_error_leaves_the_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    seen = _stop_signalled(monkeypatch)
+    with pytest.raises(ValueError, match="the block's own"), pool.figure_pool(workers=2):
+        pool.submit(_small_figure(), 50), pool.submit(_small_figure(), 50)
+        raise ValueError("the block's own")
+    assert seen == ["signalled", "stopped"]

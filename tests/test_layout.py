@@ -23,7 +23,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "twbr_cli"
 
 #: Lowest first: a module may import from its own layer and the layers before it.
 LAYERS: tuple[str, ...] = (
-    "errors", "schema", "dynamics", "derive", "control", "sim", "records", "analysis", "report",
+    "errors", "process", "schema", "dynamics", "derive", "control", "sim", "records", "analysis", "report",
     "kinds", "config", "run", "api", "cli",
 )
 #: Modules that are not a layer of their own: the package root (version) and ``python -m twbr_cli``.

@@ -392,6 +392,26 @@ def test_a_signal_during_the_swap_is_held_until_it_is_done(tmp_path: Path, monke
     assert title_of(out / "tiny") == "second" and sorted(p.name for p in out.iterdir()) == ["index.html", "tiny"]
 
 
+
+def test_a_signal_after_the_swap_says_the_new_report_is_in_place(tmp_path: Path,
+                                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    """Ctrl-C while the figure workers stop, the report already swapped in: exit 130, and the
+    line says the new report is in place (it is, whole), not that nothing was put in place."""
+    from twbr_cli.report import pool
+
+    out, real = tmp_path / "out", pool._Pool.close
+
+    def close(self) -> None:
+        os.kill(os.getpid(), signal.SIGINT)
+        real(self)
+
+    monkeypatch.setattr(pool._Pool, "close", close)
+    monkeypatch.setattr(pool, "default_workers", lambda: 2)
+    res = CliRunner().invoke(app, ["run", str(tiny(tmp_path, title="new")), "--out", str(out)])
+    assert res.exit_code == EXIT_INTERRUPTED, res.output
+    assert res.output.strip().splitlines()[-1] == f"interrupted: the new report {out / 'tiny'} is in place"
+    assert title_of(out / "tiny") == "new" and _leftovers(out) == []
+
 # ---- 3. paths
 
 
@@ -633,12 +653,15 @@ def test_sigterm_sighup_at_random_moments_keep_the_previous_report(tmp_path: Pat
         time.sleep(length * 0.8 * rng.random())
         run.proc.send_signal(signum)
         code = run.wait()
+        last = run.stderr().strip().splitlines()[-1]
         if code in (0, -signum) and "report: " in run.out.read_text():
             assert title_of(out / "tiny") == f"v{seed + 1}"  # it finished first (a signal while
             continue  # the interpreter shuts down, its handlers gone, ends it by the signal)
-        assert code == EXIT_INTERRUPTED, run.stderr()
-        assert "Traceback" not in run.stderr() and run.stderr().strip().splitlines()[-1] == (
-            f"error: interrupted: the previous report {out / 'tiny'} is kept")
+        assert code == EXIT_INTERRUPTED and "Traceback" not in run.stderr(), run.stderr()
+        if last == f"interrupted: the new report {out / 'tiny'} is in place":  # after the swap (the
+            assert title_of(out / "tiny") == f"v{seed + 1}" and _leftovers(out) == []  # workers' stop)
+            continue
+        assert last == f"interrupted: the previous report {out / 'tiny'} is kept"
         assert snapshot(out / "tiny") == before and _leftovers(out) == []
         interrupted += 1
     assert interrupted, "no signal landed before the run ended"

@@ -6,6 +6,7 @@ top (``tests/test_layout.py`` holds this):
 
 =============  ================================================================
 ``errors``     the error types and exit codes
+``process``    interrupts held over a swap; worker processes that die with their parent
 ``schema``     the located-YAML layer (lines and key paths of every value)
 ``dynamics``   state, parameters, MM and CM equations, energy, contact forces (numpy)
 ``derive``     the symbolic derivation (sympy, optional) the models are held to

@@ -109,8 +109,11 @@ app = typer.Typer(
 
 
 def _fail(err: TwbrError) -> typer.Exit:
+    """Print ``err`` (``error: `` before each line; an interruption is not an error and reads
+    ``interrupted: ...`` as a Ctrl-C caught anywhere else does) and return its exit."""
+    prefix = "" if err.exit_code == EXIT_INTERRUPTED else "error: "
     for line in str(err).splitlines():
-        typer.echo(f"error: {line}", err=True)
+        typer.echo(f"{prefix}{line}", err=True)
     return typer.Exit(err.exit_code)
 
 
@@ -220,6 +223,7 @@ def run(
         with forced(force), figure_pool():  # the report's figures drawn on worker processes, stopped after
             result = run_scenario_file(scenario, out, on_case=console.case_finished,
                                        on_case_start=console.case_started)
+            _kept(f"the new report {result.out_dir} is in place")  # a signal from here on comes after it
     except TwbrError as err:
         raise _fail(err) from None
     console.study_finished(result)
@@ -299,6 +303,7 @@ def reproduce_paper(
         with forced(force), figure_pool():  # one pool of figure workers for every page, stopped after
             ok = _reproduce(folder, out, on_study=on_study, say=console.result,
                             on_case=console.case_finished, on_case_start=console.case_started)
+            _kept(f"every study's report and the ledger are in place in {out}")
     except TwbrError as err:
         raise _fail(err) from None
     ledger_file = out / "ledger.json"
@@ -446,6 +451,7 @@ def sweep(
         with forced(force), figure_pool():  # the report's figures drawn on worker processes, stopped after
             result = run_sweep_file(spec, out, scheduler=scheduler, workers=workers,
                                     progress=_SweepBar(spec.stem, quiet))
+            _kept(f"the sweep's report {result.folder} is in place")
     except TwbrError as err:
         raise _fail(err) from None
     console.result(describe_sweep(result))

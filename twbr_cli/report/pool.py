@@ -18,28 +18,28 @@ and a page's lone figure (the first figure is held, and the pool started only fo
 The workers: ``min(4, cpu count)`` (:func:`default_workers`), started on the second figure and
 kept for the command, stopped when the :func:`figure_pool` block ends, however it ends (an
 exception, Ctrl-C: figures not yet started are cancelled, the ones drawing are waited for).
-They ignore SIGINT (Ctrl-C reaches the whole process group; the parent alone decides), and on
-Linux ask the kernel for SIGTERM when their parent dies (``prctl(PR_SET_PDEATHSIG)``), so a
-killed ``twbr`` leaves none behind. An error raised while drawing in a worker is raised again
+They leave Ctrl-C to the parent and die with it (:func:`twbr_cli.process.die_with_parent`), so a
+killed ``twbr`` leaves none behind. Stopping them is not cut short by Ctrl-C, SIGTERM or SIGHUP
+(:func:`twbr_cli.process.deferred_interrupts`): a signal during it is delivered after it, or
+dropped when the block already ends by an exception (an interruption saying what was kept).
+An error raised while drawing in a worker is raised again
 from :meth:`Drawing.result`: the same exception type and arguments as the serial path (the
 worker's traceback is chained as its cause).
 """
 
 from __future__ import annotations
 
-import ctypes
 import gc
 import multiprocessing
 import os
 import pickle
-import signal
-import sys
 from collections.abc import Iterator
 from concurrent.futures import Future, ProcessPoolExecutor
 from contextlib import contextmanager
 
 from matplotlib.figure import Figure
 
+from ..process import deferred_interrupts, die_with_parent
 from . import raster
 
 #: Set to ``1`` to draw every figure in process (debugging, profiling, a platform where forking
@@ -47,7 +47,6 @@ from . import raster
 SERIAL_ENV = "TWBR_SERIAL_FIGURES"
 #: Most workers, whatever the machine: a page has about seven figures.
 MAX_WORKERS = 4
-_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 
 
 def default_workers() -> int:
@@ -65,14 +64,9 @@ def parallel_possible() -> bool:
 
 
 def _worker_init(parent: int) -> None:
-    """In each worker: die with the parent (Linux), leave Ctrl-C to the parent."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    """In each worker: die with the parent, leave Ctrl-C to it (:func:`~twbr_cli.process.die_with_parent`)."""
     gc.freeze()  # the inherited heap: the worker's collections skip it (no scans, no page copies)
-    if sys.platform.startswith("linux"):
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
-    if os.getppid() != parent:  # the parent died before the line above took effect
-        os._exit(1)
+    die_with_parent(parent)
 
 
 def _draw(payload: bytes, dpi: float) -> bytes:
@@ -154,8 +148,13 @@ def figure_pool(workers: int | None = None) -> Iterator[None]:
     _active = pool = _Pool(n)
     try:
         yield
-    finally:
+    except BaseException:
         _active = None
+        with deferred_interrupts(deliver=False):  # the command already ends, saying what was kept
+            pool.close()
+        raise
+    _active = None
+    with deferred_interrupts():  # stopping the workers is not cut short: a signal comes after it
         pool.close()
 
 

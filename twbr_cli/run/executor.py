@@ -19,11 +19,9 @@ set, when Ctrl-C lands inside a kernel run in this process).
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import multiprocessing
 import os
 import signal
-import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -32,6 +30,7 @@ from concurrent.futures import as_completed as cf_completed
 from typing import Any
 
 from ..errors import InputError
+from ..process import INTERRUPT_SIGNALS, die_with_parent
 
 #: The one line ``--scheduler`` prints when Dask is not installed (it is an optional extra).
 DASK_MISSING = "--scheduler needs Dask distributed, which is not installed: pip install 'twbr[dask]'"
@@ -45,31 +44,13 @@ def _distributed() -> Any:
         raise InputError(DASK_MISSING) from None
     return distributed
 
-#: ``prctl`` option: the signal the kernel sends a process when its parent dies (linux/prctl.h).
-PR_SET_PDEATHSIG = 1
-#: Seconds between a worker's looks at its parent (the fallback where prctl is missing).
-PARENT_POLL_S = 0.5
 #: Signals a sweep handles as it handles SIGINT (Ctrl-C): keep the finished chunks, say so.
-STOP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n))
+STOP_SIGNALS = INTERRUPT_SIGNALS
 
 
 def _die_with_parent(parent: int) -> None:
     """Worker initializer: end this process when ``parent`` (the sweep's main process) ends."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
-    for sig in STOP_SIGNALS[1:]:  # the parent's Python handlers were copied by fork: drop them
-        signal.signal(sig, signal.SIG_DFL)
-    if sys.platform.startswith("linux"):
-        with contextlib.suppress(OSError, AttributeError):
-            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
-    if os.getppid() != parent:  # the parent died before the request above was made
-        os._exit(1)
-
-    def watch() -> None:
-        while os.getppid() == parent:
-            time.sleep(PARENT_POLL_S)
-        os._exit(1)
-
-    threading.Thread(target=watch, name="twbr-parent-watch", daemon=True).start()
+    die_with_parent(parent, watch=True)
 
 
 def _kill_workers(pool: ProcessPoolExecutor) -> None:

@@ -40,7 +40,6 @@ import json
 import os
 import re
 import shutil
-import signal
 import stat
 import tempfile
 from collections.abc import Callable, Iterator
@@ -52,6 +51,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import InputError
+from ..process import deferred_interrupts
 
 #: The file every report folder twbr writes holds (JSON: ``tool``, ``version``, ``kind``).
 REPORT_MARKER = ".twbr-report"
@@ -59,8 +59,6 @@ REPORT_MARKER = ".twbr-report"
 #: summary, results, the sweep file): how a folder written before the marker is recognised.
 _REPORT_FILE = re.compile(r"index\.html|summary\.json|sweep\.yaml|results\.csv"
                           r"|trajectory-[A-Za-z0-9_.-]+\.csv")
-#: The signals that interrupt a command like Ctrl-C (the CLI turns them into KeyboardInterrupt).
-INTERRUPT_SIGNALS = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n))
 
 
 def _umask() -> int:
@@ -429,25 +427,6 @@ def _new_temp_dir(final: Path, kind: str, option: str) -> Path:
     except OSError as err:
         raise _out_problem(final.parent, err, option) from None
     return tmp
-
-
-@contextlib.contextmanager
-def deferred_interrupts() -> Iterator[None]:
-    """Hold SIGINT, SIGTERM and SIGHUP for the block (a swap and its bookkeeping), then deliver
-    them; outside the main thread, where handlers cannot be set, nothing is held."""
-    pending: list[int] = []
-    try:
-        old = {s: signal.signal(s, lambda signum, frame: pending.append(signum)) for s in INTERRUPT_SIGNALS}
-    except ValueError:  # not the main thread
-        yield
-        return
-    try:
-        yield
-    finally:
-        for s, handler in old.items():
-            signal.signal(s, handler if handler is not None else signal.SIG_DFL)
-        if pending:
-            signal.raise_signal(pending[0])
 
 
 class FolderWrite:

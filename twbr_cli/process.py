@@ -1,0 +1,78 @@
+"""What a twbr process does with interrupts and with the worker processes it starts.
+
+A command is interrupted by Ctrl-C (SIGINT), SIGTERM or SIGHUP alike (:data:`INTERRUPT_SIGNALS`;
+the CLI turns the last two into ``KeyboardInterrupt`` as Python does the first). Two things
+need to be held against them, and live here because layers far apart share them:
+
+- :func:`deferred_interrupts`: a short block that must finish once begun (a report folder's
+  swap and its bookkeeping; stopping a pool of workers) holds the signals and delivers them
+  after it, or drops them when the command is already ending by an exception;
+- :func:`die_with_parent`: the initializer of every worker process twbr forks (figure drawing,
+  sweep chunks): Ctrl-C is left to the parent, which alone decides what is kept; the other
+  signals take their default action again (fork copied the parent's Python handlers); and on
+  Linux the kernel kills the worker when its parent dies (``prctl(PR_SET_PDEATHSIG)``), with a
+  watching thread where that is not available, so a killed ``twbr`` leaves no process behind.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import os
+import signal
+import sys
+import threading
+import time
+from collections.abc import Iterator
+
+#: The signals that interrupt a command like Ctrl-C (the CLI turns them into KeyboardInterrupt).
+INTERRUPT_SIGNALS = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n))
+#: ``prctl`` option: the signal the kernel sends a process when its parent dies (linux/prctl.h).
+PR_SET_PDEATHSIG = 1
+#: Seconds between a worker's looks at its parent (the watch, where prctl is not available).
+PARENT_POLL_S = 0.5
+
+
+@contextlib.contextmanager
+def deferred_interrupts(deliver: bool = True) -> Iterator[None]:
+    """Hold SIGINT, SIGTERM and SIGHUP for the block, then deliver the first that came (as if it
+    came then), or, with ``deliver=False`` (the command is already ending by an exception that
+    says what was kept), drop it. Outside the main thread, where handlers cannot be set,
+    nothing is held."""
+    pending: list[int] = []
+    try:
+        old = {s: signal.signal(s, lambda signum, frame: pending.append(signum)) for s in INTERRUPT_SIGNALS}
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        for s, handler in old.items():
+            signal.signal(s, handler if handler is not None else signal.SIG_DFL)
+        if pending and deliver:
+            signal.raise_signal(pending[0])
+
+
+def die_with_parent(parent: int, watch: bool = False) -> None:
+    """Worker initializer: leave Ctrl-C to ``parent``, take the default action on SIGTERM and
+    SIGHUP, and end when ``parent`` ends: the kernel's SIGKILL on Linux, and with ``watch`` (or
+    where prctl is missing) a daemon thread that looks at the parent every
+    :data:`PARENT_POLL_S` seconds."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for sig in INTERRUPT_SIGNALS:
+        if sig != signal.SIGINT:
+            signal.signal(sig, signal.SIG_DFL)
+    asked = False
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):
+            asked = ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) == 0
+    if os.getppid() != parent:  # the parent died before the request above was made
+        os._exit(1)
+    if watch or not asked:
+        def look() -> None:
+            while os.getppid() == parent:
+                time.sleep(PARENT_POLL_S)
+            os._exit(1)
+
+        threading.Thread(target=look, name="twbr-parent-watch", daemon=True).start()
