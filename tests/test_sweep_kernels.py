@@ -132,3 +132,38 @@ def test_switch_select_equals_switch() -> None:
             a = batch_kernels._switch(v, phi)
             b = batch_kernels._switch_select(v, phi)
             assert (a == b) or (math.isnan(a) and math.isnan(b)), (v, phi)
+
+
+_ONE_SWEEP = """
+import hashlib, sys
+import numpy as np
+from twbr_cli.control import sliding_mode
+from twbr_cli.dynamics.params import RobotParams
+from twbr_cli.sim import batch
+P = RobotParams.eq14()
+G, GD = np.meshgrid(np.linspace(-1.5, 1.5, 8), np.linspace(-4.0, 4.0, 8))
+x0 = np.zeros((7, G.size))
+x0[3], x0[6] = G.ravel(), GD.ravel()
+r = batch.simulate_closed_loop_batch("MM", P, x0, sliding_mode.ControllerConfig(model="MM", params=P), 3.0)
+h = hashlib.sha256()
+for k in sorted(r.metrics):
+    h.update(k.encode() + np.ascontiguousarray(r.metrics[k]).tobytes())
+print(h.hexdigest())
+"""
+
+
+@pytest.mark.slow
+def test_a_sweep_compiled_fresh_gives_the_cached_kernels_bytes(tmp_path) -> None:
+    """The same sgn sweep (which amplifies any last-bit difference) in a process that compiles
+    the kernels into an empty cache and in one that loads them from it: the same bytes. With
+    FMA contraction the two differed (the fresh compile inlines the helpers and fuses other
+    multiplies), so a sweep's first run after install disagreed with every later one."""
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    runs = [subprocess.run([sys.executable, "-c", _ONE_SWEEP], env=env, capture_output=True, text=True,
+                           check=True).stdout.strip() for _ in range(2)]
+    assert any((tmp_path / "cache").rglob("*.nbi")), "the first process should have filled the cache"
+    assert runs[0] == runs[1] and len(runs[0]) == 64

@@ -27,11 +27,18 @@ vectorisable:
   with one substep costs 8 sine-cosine pairs (4 of gamma, 4 of theta), not 10 as in the scalar
   kernel.
 
-``fastmath`` only as ``contract``: LLVM may fuse a multiply and an add into one FMA (one
-rounding instead of two; measured ~15 % faster). Not ``nnan``/``ninf``, which would let LLVM
-delete the finite checks that detect divergence, nor ``reassoc``, which would reorder the sums
-the tests hold to the numpy originals (vectorising across cases needs it not: no lane loop is
-a reduction).
+No ``fastmath`` at all, not even ``contract`` (FMA fusion, ~15 % faster here), so that a
+sweep's results do not depend on how the kernel was compiled. With ``contract``, which
+multiply LLVM fuses into an add depends on what it sees at once: compiled fresh, the helpers
+below are inlined into the caller and a stage's stored slopes forwarded to the next stage, so
+an add of two products fuses one of them; loaded from numba's cache, each helper is its own
+object code and the fusions differ. The same sweep then gave other numbers on its first run
+after install than on every later one (sgn chatter amplifies the last bit; sweep-roa: 8217 of
+10,000 rows). In IEEE arithmetic every operation rounds the same wherever it is compiled
+(``tests/test_sweep_kernels.py`` runs a sweep compiled fresh and one loaded from the cache and
+compares the bytes). Not ``nnan``/``ninf`` either, which would let LLVM delete the finite
+checks that detect divergence, nor ``reassoc``, which would reorder the sums the tests hold to
+the numpy originals (vectorising across cases needs it not: no lane loop is a reduction).
 
 Arguments beyond :data:`.vec_math.SINCOS_MAX` (a case whose tilt or heading has run away
 past 1.6e6 rad): the sine and cosine of that stage are recomputed with ``math.sin``/``math.cos``
@@ -39,8 +46,7 @@ in a scalar pass over the block, so results do not depend on the polynomial's ra
 
 The result equals :func:`~twbr_cli.sim.batch_kernels.closed_loop`'s to rounding: the order of
 operations is the same, and they differ where :func:`.vec_math.sincos` and the C library differ
-(by an ulp, in some 15 % of arguments) and where an FMA rounds once (without both, the two are
-bit-identical: checked while building this). ``tests/test_sweep_kernels.py`` holds the two to
+(by an ulp, in some 15 % of arguments). ``tests/test_sweep_kernels.py`` holds the two to
 each other; a loop that chatters (sgn) amplifies such last-bit differences as it would a 1-ulp
 change of its initial state, so there the test is the one a sweep reports, the outcome.
 """
@@ -101,7 +107,7 @@ def _cst(S, base, i):
             S[(base + 8) * L + i], S[(base + 9) * L + i])
 
 
-@njit(cache=True, fastmath={"contract"}, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _load_block(S, k0, nb, X0, P, C, Pc, Cc, G, thd_ref, g_ref, phi, limit, Kg, u_ref, law):
     """Fill the buffer with cases ``k0 .. k0 + nb - 1``; spare lanes repeat the last case."""
     for i in range(L):
@@ -138,7 +144,7 @@ def _load_block(S, k0, nb, X0, P, C, Pc, Cc, G, thd_ref, g_ref, phi, limit, Kg, 
         S[_E0 * L + i] = _energy_sc(math.sin(X0[3, k]), math.cos(X0[3, k]), X0[4, k], X0[5, k], X0[6, k], cst)
 
 
-@njit(cache=True, fastmath={"contract"}, error_model="numpy")  # not inlined: 5 calls, compiled once
+@njit(cache=True, error_model="numpy")  # not inlined: 5 calls, compiled once
 def _sincos_rows(S, hh, gamma, theta):
     """``sin, cos`` of a stage's gamma and theta, ``S[_G] + hh S[_K + 3]`` and ``S[_TH] + hh S[_K + 2]``,
     into rows ``_SG, _CG`` (if ``gamma``) and ``_STH, _CTH`` (if ``theta``): the vector pass, then
@@ -172,7 +178,7 @@ def _sincos_rows(S, hh, gamma, theta):
                 S[_CTH * L + i] = math.cos(a)
 
 
-@njit(cache=True, fastmath={"contract"}, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _stage(S, hh, first, weight):
     """One RK4 stage of every lane: the slope at ``state + hh K`` (``K`` the previous stage's slope;
     ``hh`` is 0 for the first stage) into ``K``, and ``SUM = K`` (``first``) or ``SUM += weight K``.
@@ -196,7 +202,7 @@ def _stage(S, hh, first, weight):
                 S[(_SUM + r) * L + i] = S[(_SUM + r) * L + i] + weight * d[r]
 
 
-@njit(cache=True, fastmath={"contract"}, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _rk4_lanes(S, h, shared_sincos_gamma):
     """One RK4 step of every lane (torques held); returns how many live lanes left the finite numbers.
 
@@ -223,7 +229,7 @@ def _rk4_lanes(S, h, shared_sincos_gamma):
     return bad
 
 
-@njit(cache=True, fastmath={"contract"}, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _sample(S, law, j, n, t, dt, balance_tol, track_from):
     """The controller at a control sample (sin/cos of gamma into rows ``_SG, _CG``, shared with the
     first RK4 stage) and the running metrics, as in ``closed_loop``'s loop body."""
@@ -281,7 +287,7 @@ def _sample(S, law, j, n, t, dt, balance_tol, track_from):
         S[_THR * L + i] = S[_THR * L + i] + dt * thd_ref
 
 
-@njit(cache=True, fastmath={"contract"}, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def closed_loop_lanes(X0, P, C, Pc, Cc, G, thd_ref, g_ref, phi, limit, dt, t_end, substeps,
                       balance_tol, track_from, window, law, Kg, u_ref):
     """:func:`twbr_cli.sim.batch_kernels.closed_loop` with the cases in lanes (see the module docstring).
@@ -321,7 +327,7 @@ def closed_loop_lanes(X0, P, C, Pc, Cc, G, thd_ref, g_ref, phi, limit, dt, t_end
     return final, M
 
 
-@njit(cache=True, fastmath={"contract"}, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _retire(S, nb, k0, final, M):
     """Lanes whose state just left the finite numbers: keep that state as final, NaN metrics, as
     ``closed_loop`` does when it stops a case; returns how many real cases were retired."""
@@ -345,7 +351,7 @@ def _retire(S, nb, k0, final, M):
     return gone
 
 
-@njit(cache=True, fastmath={"contract"}, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _store_block(S, nb, k0, n, n_err, dt, balance_tol, final, M):
     """Final states and metrics of the block's live cases (``closed_loop``'s epilogue)."""
     for i in range(nb):
