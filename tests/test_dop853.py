@@ -156,3 +156,34 @@ def test_a_failure_is_scipys() -> None:
         errors.append((str(err.value), err.value.t_fail, err.value.trajectory.t.size))
     assert errors[0] == errors[1]
     assert "Required step size" in errors[0][0]
+
+
+def test_the_written_out_tableau_is_scipys_bit_for_bit() -> None:
+    """sim/dop853_tableau.py (so that a compiled run imports no scipy.integrate) holds scipy's
+    DOP853 coefficients exactly."""
+    from scipy.integrate._ivp import dop853_coefficients as scipy_tableau
+
+    from twbr_cli.sim import dop853_tableau as ours
+
+    for name in ("A", "B", "C", "E3", "E5", "D"):
+        theirs = np.asarray(getattr(scipy_tableau, name), dtype=float)
+        mine = getattr(ours, name)
+        assert mine.shape == theirs.shape and mine.tobytes() == theirs.tobytes(), name
+    for name in ("N_STAGES", "N_STAGES_EXTENDED", "INTERPOLATOR_POWER"):
+        assert getattr(ours, name) == getattr(scipy_tableau, name), name
+
+
+def test_a_compiled_open_loop_run_imports_no_scipy_integrate() -> None:
+    """The import that costs half a second of every run is made only where scipy integrates."""
+    import subprocess
+    import sys
+
+    code = ("import sys, numpy as np\n"
+            "from twbr_cli.dynamics.params import RobotParams\n"
+            "from twbr_cli.sim.open_loop import simulate_open_loop\n"
+            "from twbr_cli.sim.settings import IntegrationSettings\n"
+            "x = np.array([0, 0, 0, np.pi / 2, 4.0, np.pi / 5, np.pi / 10])\n"
+            "simulate_open_loop('MM', RobotParams.eq14(), x, IntegrationSettings(t_end=0.5, sample_dt=0.01))\n"
+            "print('scipy.integrate' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False", out.stderr

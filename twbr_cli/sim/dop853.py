@@ -31,8 +31,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.integrate._ivp import dop853_coefficients as _coef
 
+from . import dop853_tableau as _coef
 from .jit import njit
 from .open_kernels import N_STATE, pack_constants, pack_drive, rhs  # noqa: F401 (re-exported)
 
@@ -40,7 +40,7 @@ N_STAGES = _coef.N_STAGES  # 12
 N_STAGES_EXTENDED = _coef.N_STAGES_EXTENDED  # 16
 INTERPOLATOR_POWER = _coef.INTERPOLATOR_POWER  # 7
 
-#: scipy's tableau, as contiguous float arrays (arguments of the kernel).
+#: scipy's tableau (:mod:`.dop853_tableau`), as contiguous float arrays (arguments of the kernel).
 COEFFICIENTS = tuple(np.ascontiguousarray(a, dtype=float) for a in
                      (_coef.A, _coef.B, _coef.C, _coef.E3, _coef.E5, _coef.D))
 

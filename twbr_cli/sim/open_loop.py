@@ -12,7 +12,6 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from ..dynamics import models
 from ..dynamics.models import Model
@@ -37,6 +36,9 @@ def integrate(
     the samples are the same numbers either way. A failure raises :class:`SimulationError`
     with the time, the finite samples before it and (``err.solution``) the partial solution.
     """
+    # imported here: scipy.integrate costs ~0.5 s to import, and compiled runs need none of it
+    from scipy.integrate import solve_ivp
+
     t0, t1 = t_span if t_span is not None else (0.0, settings.t_end)
     reached = [t0]  # the latest time the integrator evaluated: where a failure happened
 

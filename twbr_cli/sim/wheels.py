@@ -22,7 +22,6 @@ for a spin in place.
 from __future__ import annotations
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from ..dynamics.models import wheel_rates
 from ..dynamics.params import RobotParams
@@ -48,6 +47,8 @@ def wheel_angles(t: np.ndarray, states: np.ndarray, params: RobotParams) -> tupl
                 steps = 0.5 * (w[1:] + w[:-1]) * np.diff(t)
                 out.append(np.concatenate([[0.0], np.cumsum(steps)]))
             continue
+        from scipy.interpolate import CubicSpline  # here: importing it costs ~0.5 s
+
         anti = CubicSpline(t, w, bc_type="not-a-knot").antiderivative()
         out.append(anti(t) - anti(t[0]))
     return out[0], out[1]
