@@ -363,3 +363,47 @@ def test_wheel_angles_are_mujocos_hinges_and_roll_while_the_wheels_roll() -> Non
     assert np.max(np.abs(phi2 - roll2)) < 1e-3 * scale
     # and a sign error would show: the wheels turn opposite ways in the chassis frame of a spin
     assert not np.allclose(phi1, phi2)
+
+
+def test_long_cases_on_workers_give_the_serial_numbers_in_order() -> None:
+    """``twbr run``'s case workers (MuJoCo cases forked off, the others here): every array and
+    the order of the start and finish calls are those of the serial run."""
+    _mujoco()
+    from twbr_cli.run.scenario import case_workers, run_scenario
+
+    scenario = parse_scenario(CROSS)
+    assert case_workers(scenario, 2) == 2 and case_workers(scenario, 1) == 0
+    calls: list[tuple[str, str]] = []
+    serial = run_scenario(scenario)
+    parallel = run_scenario(scenario, on_case=lambda r: calls.append(("end", r.case.id)),
+                            on_case_start=lambda c, i, n: calls.append(("start", c.id)), workers=2)
+    ids = [c.id for c in scenario.cases]
+    assert calls == [(what, i) for i in ids for what in ("start", "end")]
+    for a, b in zip(serial.cases, parallel.cases):
+        assert a.case.id == b.case.id
+        assert np.array_equal(a.t, b.t) and np.array_equal(a.states, b.states, equal_nan=True)
+        assert np.array_equal(a.energy_series, b.energy_series, equal_nan=True)
+        assert a.energy == b.energy and a.checks == b.checks
+
+
+def test_an_interrupted_run_kills_its_case_workers() -> None:
+    """Ctrl-C while the MuJoCo cases run on the workers: they are killed (SIGKILL, not left
+    to finish their cases) before the interruption goes on."""
+    _mujoco()
+    import multiprocessing
+    import signal
+
+    from twbr_cli.run.scenario import run_scenario
+
+    workers: list[multiprocessing.Process] = []
+
+    def stop(case, index, total) -> None:
+        if index == 2:  # the MuJoCo cases are running on the workers by now
+            workers.extend(multiprocessing.active_children())
+            raise KeyboardInterrupt
+
+    slow = CROSS.replace("t_end: 0.4", "t_end: 20")  # ~10 s a MuJoCo case: still running when stopped
+    with pytest.raises(KeyboardInterrupt):
+        run_scenario(parse_scenario(slow), on_case_start=stop, workers=2)
+    assert len(workers) == 2 and multiprocessing.active_children() == []
+    assert [w.exitcode for w in workers] == [-signal.SIGKILL] * 2

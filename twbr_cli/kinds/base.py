@@ -265,6 +265,10 @@ class CaseKind:
     page_rank: ClassVar[int] = 0
     #: Whether a case of this kind can be a sweep's base case (the ``sweep_*`` methods work).
     sweepable: ClassVar[bool] = True
+    #: Whether a case of this kind is worth a worker process of its own in ``twbr run`` (its
+    #: simulation a loop in Python, seconds a case: MuJoCo); a compiled case finishes sooner
+    #: than a process forks and loads its kernels.
+    runs_long: ClassVar[bool] = False
     keys: ClassVar[tuple[str, ...]] = ()
     sections: ClassVar[dict[str, Callable[[Node, Problems], Any]]] = {}
     csv_columns: ClassVar[tuple[str, ...]] = ()

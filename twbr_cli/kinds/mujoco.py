@@ -186,6 +186,7 @@ class Mujoco(CaseKind):
     csv_columns: ClassVar[tuple[str, ...]] = CSV_EXTRA
     page_rank: ClassVar[int] = 1
     sweepable: ClassVar[bool] = False
+    runs_long: ClassVar[bool] = True  # a Python loop over MuJoCo steps: ~1.3 s per simulated 3 s
     model_name: ClassVar[str] = MODEL_NAME
 
     def read_plant(self, node: Node, problems: Problems) -> Model | None:

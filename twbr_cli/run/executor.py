@@ -53,7 +53,7 @@ def _die_with_parent(parent: int) -> None:
     die_with_parent(parent, watch=True)
 
 
-def _kill_workers(pool: ProcessPoolExecutor) -> None:
+def kill_workers(pool: ProcessPoolExecutor) -> None:
     """Kill the pool's worker processes now (a chunk half done is lost; it is recomputed)."""
     kill = getattr(pool, "kill_workers", None)  # Python >= 3.14
     if kill is not None:
@@ -126,7 +126,7 @@ class Executor:
         """Release the workers; ``kill``: stop them now (after an interruption or an error)."""
         if self.pool is not None:
             if kill:
-                _kill_workers(self.pool)
+                kill_workers(self.pool)
             else:
                 self.pool.shutdown(wait=True)
             self.pool = None

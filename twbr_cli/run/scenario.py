@@ -12,8 +12,11 @@ and that ``DIR`` can be written, and turning an interruption (Ctrl-C, SIGTERM, S
 
 from __future__ import annotations
 
+import multiprocessing
+import os
 import time
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -25,14 +28,18 @@ from ..dynamics.state import STATE_LABELS
 from ..errors import Interrupted
 from ..kinds import DEFAULT_KIND, KINDS, kind_of
 from ..kinds.base import CSV_COLUMNS
+from ..process import die_with_parent
 from ..records import Case, CaseResult, Scenario, ScenarioResult
 from ..report.common import versions
 from ..sim.settings import IntegrationSettings, SimulationError
 from ..sim.wheels import WHEEL_COLUMNS
+from .executor import kill_workers
 from .files import FolderWrite, json_safe, report_folder, strict_json
 from .index import check_index, write_index
 
 SUMMARY_SCHEMA_VERSION = 1
+#: Set to ``1`` to run every case of ``twbr run`` in its process (no case workers).
+SERIAL_CASES_ENV = "TWBR_SERIAL_CASES"
 
 
 def settings_dict(settings: IntegrationSettings) -> dict[str, Any]:
@@ -44,27 +51,70 @@ def settings_dict(settings: IntegrationSettings) -> dict[str, Any]:
     }
 
 
+def run_case(case: Case) -> CaseResult:
+    """One case by its kind; a failed simulation is a failed result, not an exception."""
+    start = time.perf_counter()
+    try:
+        return kind_of(case).run(case)
+    except SimulationError as err:
+        return kind_of(case).failed(case, err, time.perf_counter() - start)
+
+
+def case_workers(scenario: Scenario, workers: int | None = None) -> int:
+    """How many worker processes :func:`run_scenario` gives the scenario's long cases
+    (:attr:`~twbr_cli.kinds.base.CaseKind.runs_long`): ``workers`` (default: the CPUs this
+    process may use), at most one per long case; 0 when fewer than two would run, when
+    ``fork`` is not a start method, or with ``TWBR_SERIAL_CASES=1``."""
+    long = sum(kind_of(c).runs_long for c in scenario.cases)
+    if os.environ.get(SERIAL_CASES_ENV, "") == "1" or "fork" not in multiprocessing.get_all_start_methods():
+        return 0
+    if workers is None:
+        workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    n = min(workers, long)
+    return n if n >= 2 else 0
+
+
 def run_scenario(scenario: Scenario, on_case: Callable[[CaseResult], None] | None = None,
-                 on_case_start: Callable[[Case, int, int], None] | None = None) -> ScenarioResult:
+                 on_case_start: Callable[[Case, int, int], None] | None = None,
+                 workers: int | None = 1) -> ScenarioResult:
     """Run every case (no files written).
 
     A case whose simulation fails (the integrator, or a non-finite state) is kept as a failed
     result: its trajectory up to the failure and ``failure`` (message, time); the other
     cases still run. ``on_case_start(case, index, total)`` is called as each case starts and
-    ``on_case`` with its result as it finishes (the CLI prints a line for each).
+    ``on_case`` with its result as it finishes (the CLI prints a line for each), in the
+    scenario's order.
+
+    ``workers``: processes for the long cases (:func:`case_workers`; ``None``: one per CPU;
+    the default 1 runs everything here, as library use expects). They are forked at the start
+    and run the long cases while this process runs the others; the results are the same
+    numbers either way (each case is computed alone). On Ctrl-C or an error the workers are
+    killed before the exception goes on.
     """
+    cases, total = scenario.cases, len(scenario.cases)
+    n = case_workers(scenario, workers) if workers != 1 else 0
+    pool = futures = None
+    if n:
+        pool = ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("fork"),
+                                   initializer=die_with_parent, initargs=(os.getpid(),))
+        futures = {i: pool.submit(run_case, c) for i, c in enumerate(cases) if kind_of(c).runs_long}
     results = []
-    for index, case in enumerate(scenario.cases):
-        if on_case_start is not None:
-            on_case_start(case, index, len(scenario.cases))
-        start = time.perf_counter()
-        try:
-            result = kind_of(case).run(case)
-        except SimulationError as err:
-            result = kind_of(case).failed(case, err, time.perf_counter() - start)
-        results.append(result)
-        if on_case is not None:
-            on_case(result)
+    try:
+        for index, case in enumerate(cases):
+            if on_case_start is not None:
+                on_case_start(case, index, total)
+            result = futures[index].result() if futures and index in futures else run_case(case)
+            results.append(result)
+            if on_case is not None:
+                on_case(result)
+    except BaseException:
+        if pool is not None:
+            kill_workers(pool)
+            pool = None
+        raise
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True)
     return ScenarioResult(scenario=scenario, cases=results)
 
 
@@ -186,7 +236,7 @@ def run_scenario_file(path: Path | str, out: Path | str = "reports",
     try:
         check_index(out)
         with report_folder(final, kind="study") as w:
-            result = run_scenario(scenario, on_case, on_case_start)
+            result = run_scenario(scenario, on_case, on_case_start, workers=None)
             result.seconds["simulate"] = sum(c.seconds for c in result.cases)
             _write_report(result, w.path)
         result.out_dir = final
