@@ -406,3 +406,33 @@ def test_heatmap_axis_over_decades_is_logarithmic() -> None:
              "energy_max_rel_drift": np.logspace(-11, -3, 18)}
     ax = heatmap(table, "integration.rtol", "model", "energy_max_rel_drift", bins=10_000).axes[0]
     assert ax.get_xscale() == "log" and ax.get_yscale() == "linear"
+
+
+def test_heatmap_cell_medians_are_numpys_median_per_cell() -> None:
+    """The heat maps' cell medians, computed for every cell at once, against ``np.median`` of
+    each cell's values: random cells, values over six decades, NaN and infinities mixed in."""
+    from twbr_cli.report import sweep as report_sweep
+
+    rng = np.random.default_rng(1)
+    for trial in range(200):
+        n, shape = int(rng.integers(1, 300)), (int(rng.integers(1, 8)), int(rng.integers(1, 8)))
+        z = rng.standard_normal(n) * 10 ** rng.uniform(-3, 3, n)
+        for every, special in ((3, np.nan), (5, np.inf), (7, -np.inf)):
+            if trial % every == 0:
+                z[rng.random(n) < 0.05] = special
+        iy, ix = rng.integers(0, shape[0], n), rng.integers(0, shape[1], n)
+        expected = np.full(shape, np.nan)
+        with np.errstate(all="ignore"):
+            for cell in set(zip(iy.tolist(), ix.tolist())):
+                expected[cell] = np.median(z[(iy == cell[0]) & (ix == cell[1])])
+            got = report_sweep._cell_medians(z, iy, ix, shape)
+        assert np.array_equal(got, expected, equal_nan=True), trial
+
+
+def test_count_diverged_is_diverged_counted() -> None:
+    from twbr_cli.report.quantities import COUNTS, DIVERGED_ABOVE, count_diverged, diverged
+
+    v = np.array([0.0, -1.0, DIVERGED_ABOVE, np.nextafter(DIVERGED_ABOVE, np.inf), -2 * DIVERGED_ABOVE,
+                  np.inf, -np.inf, np.nan])
+    for key in ("final_abs_gamma", next(iter(COUNTS))):
+        assert count_diverged(v, key) == sum(diverged(x, key) for x in v)

@@ -81,7 +81,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy import linalg
 
 from ..dynamics.models import Model, as_model
 from ..dynamics.params import RobotParams
@@ -188,6 +187,8 @@ def state_space(p: RobotParams, model: Model | str, eq: Equilibrium) -> tuple[np
 
 def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Zero-order-hold discretisation over ``dt`` [s]: ``exp([[A, B], [0, 0]] dt)`` (exact)."""
+    from scipy import linalg  # imported here: 0.2 s that a run without an LQR case skips
+
     n, m = B.shape
     block = np.zeros((n + m, n + m))
     block[:n, :n] = A
@@ -206,6 +207,8 @@ def controllability(A: np.ndarray, B: np.ndarray, horizon: float = GRAMIAN_HORIZ
     order as :func:`numpy.linalg.eigvals`), ``pbh_margin_min``, ``gramian_horizon`` [s] and
     ``gramian_min_eig`` (smallest eigenvalue of ``W_T``).
     """
+    from scipy import linalg  # imported here: 0.2 s that a run without an LQR case skips
+
     n, m = B.shape
     blocks = [B]
     for _ in range(n - 1):

@@ -49,7 +49,6 @@ from functools import cached_property
 from typing import Any, ClassVar
 
 import numpy as np
-from scipy import linalg
 
 from ..dynamics import models
 from ..dynamics.models import Model
@@ -112,6 +111,8 @@ def lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, design:
 
     Raises ValueError when the Riccati equation has no stabilising solution.
     """
+    from scipy import linalg  # imported here: 0.2 s that a run without an LQR case skips
+
     if design not in DESIGNS:
         raise ValueError(f"design must be one of {', '.join(DESIGNS)}, got {design!r}")
     try:

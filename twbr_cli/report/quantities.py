@@ -15,6 +15,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
+
 from ..control.sliding_mode import GAIN_KEYS
 from ..dynamics.params import PARAM_DOC
 from ..dynamics.state import STATE_LABELS, STATE_UNITS
@@ -125,4 +127,14 @@ def diverged(value: Any, key: str = "") -> bool:
     return math.isinf(v) or abs(v) > DIVERGED_ABOVE
 
 
-__all__ = ["COUNTS", "DIVERGED_ABOVE", "METRICS", "STATE_LABELS", "diverged", "label", "name", "unit"]
+def count_diverged(values: np.ndarray, key: str = "") -> int:
+    """How many of ``values`` (an array of column ``key``) :func:`diverged` says, at array speed."""
+    if key in COUNTS:
+        return 0
+    v = np.asarray(values, dtype=float)
+    with np.errstate(invalid="ignore"):
+        return int(np.count_nonzero(np.isinf(v) | (np.abs(v) > DIVERGED_ABOVE)))
+
+
+__all__ = ["COUNTS", "DIVERGED_ABOVE", "METRICS", "STATE_LABELS", "count_diverged", "diverged", "label",
+           "name", "unit"]

@@ -19,7 +19,7 @@ from ..records import SweepResult, SweepSpec
 from ..sim.metrics import GAMMA_TOL, OUTCOME_HELD, OUTCOME_WINDOW, OUTCOMES
 from .common import generated, render_page, stylesheet
 from .figures import collect, draw
-from .quantities import DIVERGED_ABOVE, diverged, label, name
+from .quantities import DIVERGED_ABOVE, count_diverged, diverged, label, name
 
 
 def _numeric(v: np.ndarray) -> bool:
@@ -53,13 +53,24 @@ LOG_DECADES = 3.0
 
 
 def _cell_medians(z: np.ndarray, iy: np.ndarray, ix: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
-    """Median of ``z`` per cell ``(iy, ix)``; NaN where a cell has no value."""
+    """Median of ``z`` per cell ``(iy, ix)``; NaN where a cell has no value or holds a NaN.
+
+    ``np.median`` of each cell's values, all cells at once: sorted by cell then value (NaN
+    last), the middle value of an odd count, the mean of the two middle ones of an even count
+    (``(a + b) / 2``, as ``np.median`` computes it)."""
     out = np.full(shape, np.nan)
+    z = np.asarray(z, dtype=float)
+    if z.size == 0:
+        return out
     key = iy * shape[1] + ix
-    order = np.argsort(key, kind="stable")
-    cells, starts = np.unique(key[order], return_index=True)
-    for cell, part in zip(cells, np.split(z[order], starts[1:])):
-        out.flat[cell] = np.median(part)
+    order = np.lexsort((z, key))
+    zs, ks = z[order], key[order]
+    cells, starts, counts = np.unique(ks, return_index=True, return_counts=True)
+    lo, hi = starts + (counts - 1) // 2, starts + counts // 2
+    with np.errstate(invalid="ignore", over="ignore"):
+        med = np.where(lo == hi, zs[lo], (zs[lo] + zs[hi]) / 2)
+    med[np.isnan(zs[starts + counts - 1])] = np.nan  # a NaN sorts last: np.median gives NaN
+    out.flat[cells] = med
     return out
 
 
@@ -345,7 +356,7 @@ def render_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepRe
         v = np.asarray(table[k], float)
         f = v[np.isfinite(v)]
         stats.append({"name": k, "label": label(k), "n": int(f.size),
-                      "n_diverged": int(sum(diverged(x, k) for x in f)),
+                      "n_diverged": count_diverged(f, k),
                       "min": float(f.min()) if f.size else math.nan,
                       "median": float(np.median(f)) if f.size else math.nan,
                       "max": float(f.max()) if f.size else math.nan})
