@@ -634,6 +634,29 @@ def test_sigkill_at_random_moments_leaves_a_whole_report(tmp_path: Path) -> None
     assert seen == {True, False}, "the kills should land both before and after the swap"
 
 
+
+@pytest.mark.slow
+def test_ctrl_c_while_numba_compiles_is_not_lost(tmp_path: Path) -> None:
+    """A first run (empty kernel cache) stopped by Ctrl-C while numba compiles: exit 130 and the
+    interrupted line, no traceback. Unheld, a signal during LLVM's work was raised inside
+    numba's ctypes callback, printed as "Exception ignored ... KeyboardInterrupt" and lost."""
+    out = tmp_path / "out"
+    for k, delay in enumerate((0.5, 2.0, 3.5)):  # the compile takes 5-12 s of CPU
+        env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / f"cache-{k}"))
+        err = tmp_path / "stderr.txt"
+        with open(err, "w") as stream:
+            proc = subprocess.Popen([sys.executable, "-m", "twbr_cli", "run", str(tiny(tmp_path, t_end=2)),
+                                     "--out", str(out)], stdout=subprocess.DEVNULL, stderr=stream, env=env)
+        while "running" not in err.read_text() and proc.poll() is None:
+            time.sleep(0.01)
+        time.sleep(delay)
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait() == EXIT_INTERRUPTED, err.read_text()
+        text = err.read_text()
+        assert "Traceback" not in text and "Exception ignored" not in text, text
+        assert text.strip().splitlines()[-1].startswith("interrupted: "), text
+        assert not (out / "tiny").exists()
+
 @pytest.mark.slow
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP, signal.SIGINT])
 def test_sigterm_sighup_at_random_moments_keep_the_previous_report(tmp_path: Path, signum: int) -> None:

@@ -26,6 +26,7 @@ from ..errors import InputError, Interrupted, TwbrError
 from ..kinds import kind_of
 from ..records import Case, Simulation, SweepResult, SweepSpec
 from ..report.sweep import render_report
+from ..sim.jit import compiling
 from ..sim.settings import SimulationError
 from .chunks import ResumeFolder, chunk_identity
 from .executor import Executor, Interruptions, interrupted_by
@@ -140,7 +141,8 @@ def _warm_up(spec: SweepSpec) -> None:
     """Step the base case for two periods in this process: the numba kernels compile (or load
     from numba's cache) once, before the worker processes fork from it."""
     if spec.simulation.path == "batch":
-        kind_of(spec.base).sweep_warm_up(spec.base, spec.simulation.dt, spec.simulation.backend)
+        with compiling():  # a Ctrl-C while numba compiles would be lost in its callbacks: held till after
+            kind_of(spec.base).sweep_warm_up(spec.base, spec.simulation.dt, spec.simulation.backend)
 
 
 class ResumeWarning(UserWarning):

@@ -39,6 +39,7 @@ from ..dynamics import models
 from ..dynamics.models import Model
 from ..dynamics.params import PARAM_KEYS, RobotParams
 from ..dynamics.state import N_STATE
+from .jit import compiling
 from .jit import numba_available as _numba_available
 from .open_loop import integrate
 from .rk4 import rk4_step
@@ -309,15 +310,16 @@ def _simulate_compiled(plant_model: Model, plant_params: RobotParams, x: np.ndar
                        settings: IntegrationSettings, label: str, substeps: int, n_ctrl: int,
                        out_idx: np.ndarray, args: tuple) -> Trajectory:
     """:func:`simulate_closed_loop`'s rk4 loop run by the compiled kernel (same records)."""
-    from . import case_kernels as ck  # numba compiles (or loads its disk cache) at import: only when run
-
     law, gains, gain, thd_ref, g_ref, phi, limit = args
     z0 = np.asarray(config.initial_state(x), dtype=float)
     e0 = float(models.total_energy(x, plant_params))
-    states, rec, summ, j, fail = ck.closed_loop_case(
-        x, z0, ck.model_constants(plant_params), float(plant_model.coupling), law,
-        ck.model_constants(config.params), float(config.model.coupling), gains, gain, thd_ref, g_ref, phi,
-        limit, config.dt, n_ctrl, out_idx.astype(np.int64), int(substeps))
+    with compiling():  # a Ctrl-C while numba compiles would be lost: held until the case returns
+        from . import case_kernels as ck  # numba compiles (or loads its disk cache): only when run
+
+        states, rec, summ, j, fail = ck.closed_loop_case(
+            x, z0, ck.model_constants(plant_params), float(plant_model.coupling), law,
+            ck.model_constants(config.params), float(config.model.coupling), gains, gain, thd_ref, g_ref,
+            phi, limit, config.dt, n_ctrl, out_idx.astype(np.int64), int(substeps))
     rows = {name: rec[i] for i, name in enumerate(ck.RECORD_LABELS)}
     for i, name in enumerate(ck.ENVELOPE_LABELS):
         rows[name + "_lo"], rows[name + "_hi"] = rec[ck.N_REC + 2 * i], rec[ck.N_REC + 2 * i + 1]

@@ -11,7 +11,11 @@ light to import (:func:`numba_available` asks without compiling anything).
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
 from typing import Any
+
+from ..process import deferred_interrupts
 
 
 def numba_available() -> bool:
@@ -37,3 +41,18 @@ def njit(fn: Any = None, **options: Any) -> Any:
             return numba.njit(**options)(f)
 
     return compile_ if fn is None else compile_(fn)
+
+
+@contextlib.contextmanager
+def compiling() -> Iterator[None]:
+    """Hold Ctrl-C, SIGTERM and SIGHUP over a short call of a compiled kernel from Python (its
+    first call compiles it, or loads it from the cache), and deliver them when it returns.
+
+    While LLVM compiles, numba runs Python callbacks through ctypes (the object cache's notify);
+    a ``KeyboardInterrupt`` raised in one is printed as "Exception ignored" with a traceback and
+    lost, and the run went on to the end (one Ctrl-C in six at random moments of a first run,
+    measured). Held, the signal ends the command as soon as the kernel returns. Only for calls
+    that return within a moment once compiled (a single case, a sweep's warm-up), never around
+    a sweep's chunks."""
+    with deferred_interrupts():
+        yield

@@ -18,6 +18,7 @@ from ..dynamics.models import Model
 from ..dynamics.params import PARAM_KEYS, RobotParams
 from ..dynamics.state import N_STATE
 from ..dynamics.torques import Constant, Drive, Ramp, Sine, Step, Table
+from .jit import compiling
 from .settings import IntegrationSettings, SimulationError, Trajectory, check_finite
 
 
@@ -267,7 +268,8 @@ def _compiled_kernel() -> Any:
     or ``None`` when numba does not import."""
     if not _KERNEL:
         try:
-            from . import dop853  # numba: loaded only when a case runs compiled
+            with compiling():
+                from . import dop853  # numba: loaded only when a case runs compiled
         except ImportError:  # pragma: no cover - numba is a dependency
             _KERNEL.append(None)
         else:
@@ -301,8 +303,9 @@ def _simulate_compiled(kernel: Any, model: Model, params: RobotParams, x0: np.nd
     ts, ys, works = [], [], []
     w0, nfev, x = 0.0, 0, x0
     for a, b, seg_eval, off, n_keep in _pieces(t_eval, edges):
-        y, dense, n, status, _, _ = kernel.integrate_piece(cst, packed, x, a, b, seg_eval, settings.rtol,
-                                                           settings.atol, settings.max_step, not idle)
+        with compiling():  # a Ctrl-C while numba compiles would be lost: held until the piece returns
+            y, dense, n, status, _, _ = kernel.integrate_piece(cst, packed, x, a, b, seg_eval, settings.rtol,
+                                                               settings.atol, settings.max_step, not idle)
         if status != kernel.OK or not np.all(np.isfinite(y)):
             return None
         w = np.zeros(seg_eval.size) if idle else w0 + motor_work(dense, seg_eval, params, torques)
