@@ -688,3 +688,20 @@ def test_sigterm_sighup_at_random_moments_keep_the_previous_report(tmp_path: Pat
         assert snapshot(out / "tiny") == before and _leftovers(out) == []
         interrupted += 1
     assert interrupted, "no signal landed before the run ended"
+
+
+def test_a_csv_that_cannot_be_written_fails_the_run_and_keeps_the_previous_report(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The CSVs are written on a thread while the page draws: an error there is the run's error
+    all the same (raised in the caller), and the previous report stays."""
+    out = tmp_path / "out"
+    run_scenario.run_scenario_file(tiny(tmp_path), out)
+    before = snapshot(out)
+
+    def full(path: Path, result) -> None:
+        raise OSError(28, "No space left on device", str(path))
+
+    monkeypatch.setattr(run_scenario, "write_csv", full)
+    with pytest.raises(OSError, match="No space left"):
+        run_scenario.run_scenario_file(tiny(tmp_path, title="second"), out)
+    assert snapshot(out) == before and _leftovers(out) == []

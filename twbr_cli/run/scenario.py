@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
@@ -192,14 +193,43 @@ def render_scenario(result: ScenarioResult, paper_rows: list[dict[str, Any]]) ->
     return KINDS[kind].render(result, paper_rows)
 
 
+def _write_csvs(result: ScenarioResult, tmp: Path) -> Callable[[], None]:
+    """Start writing every case's ``trajectory-<id>.csv`` into ``tmp`` on a thread; the returned
+    function waits for it and raises what writing raised.
+
+    The CSVs (the wheel angles' splines, ``%.17g`` for every number: ~0.2 s a 30,000-sample
+    case) are written while the page's figures draw on the figure pool and this process would
+    otherwise wait for them; the files are the same bytes as written one after another."""
+    failed: list[BaseException] = []
+
+    def write() -> None:
+        try:
+            for c in result.cases:
+                write_csv(tmp / f"trajectory-{c.case_id}.csv", c)
+        except BaseException as err:  # noqa: BLE001 - raised again in the caller's thread
+            failed.append(err)
+
+    thread = threading.Thread(target=write, name="twbr-csv")
+    thread.start()
+
+    def wait() -> None:
+        thread.join()
+        if failed:
+            raise failed[0]
+
+    return wait
+
+
 def _write_report(result: ScenarioResult, tmp: Path) -> None:
     """The report's files into ``tmp`` (the temporary folder of :func:`report_folder`)."""
-    for c in result.cases:
-        write_csv(tmp / f"trajectory-{c.case_id}.csv", c)
-    start = time.perf_counter()
-    rows = paper_comparison(result.scenario)
-    html = render_scenario(result, rows)
-    result.seconds["report"] = time.perf_counter() - start
+    csvs_written = _write_csvs(result, tmp)
+    try:
+        start = time.perf_counter()
+        rows = paper_comparison(result.scenario)
+        html = render_scenario(result, rows)
+        result.seconds["report"] = time.perf_counter() - start
+    finally:
+        csvs_written()  # (an exception of the page's goes on after the CSVs are done)
     (tmp / "index.html").write_text(html, encoding="utf-8")
     summary = summary_dict(result, rows)
     (tmp / "summary.json").write_text(strict_json(summary, indent=2) + "\n", encoding="utf-8")
