@@ -618,9 +618,17 @@ def test_sigkill_at_random_moments_leaves_a_whole_report(tmp_path: Path) -> None
     assert run.wait() == 0, run.stderr()
     length = time.perf_counter() - start
     current, rng, seen = "v0", random.Random(13), set()
-    for seed in range(12):
-        title = f"v{seed + 1}"
-        delay = length * (0.15 + 0.95 * rng.random())  # the import, the cases, the report, the swap
+    # the import, the cases, the report, the swap; then, should the machine's load have moved
+    # every kill to one side of the swap, kills early (in the import) or late (after the end)
+    delays = [length * (0.15 + 0.95 * rng.random()) for _ in range(12)]
+    extra = {True: [length * f for f in (1.5, 3.0, 6.0)], False: [0.02 * length] * 3}
+    for seed in range(15):  # 12 random kills, then up to 3 on the side not yet seen
+        if seed >= 12:
+            missing = {True, False} - seen
+            if not missing:
+                break
+            delays.append(extra[missing.pop()].pop(0))
+        title, delay = f"v{seed + 1}", delays[seed]
         run = Run(tiny(tmp_path, title=title, t_end=2), out)
         time.sleep(delay)
         run.proc.kill()
