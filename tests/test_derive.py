@@ -29,7 +29,25 @@ ROOT = Path(__file__).resolve().parents[1]
 S = derive.symbols() if derive.sm is not None else {}
 
 
+def _nonzero_somewhere(expr) -> bool:
+    """``expr`` is not zero at one of three random rational points (evaluated to 40 digits; an
+    identically zero expression gives rounding noise near 1e-40 there): proof that it is not
+    identically zero, without sympy's simplify, whose time on a non-zero trigonometric
+    expression depends on the hash seed (once over 10 minutes on CI)."""
+    rng = np.random.default_rng(7)
+    free = sorted(sm.sympify(expr).free_symbols, key=str)
+    for _ in range(3):
+        point = {v: sm.Rational(int(rng.integers(100, 3000)), 1000) for v in free}
+        value = sm.sympify(expr).subs(point).evalf(40)
+        if value.is_number and value.is_finite and abs(value) > 1e-20:
+            return True
+    return False
+
+
 def _zero(expr) -> bool:
+    """Identically zero: a point where it is not says no at once; else sympy simplifies it to 0."""
+    if _nonzero_somewhere(expr):
+        return False
     return sm.simplify(sm.expand_trig(sm.simplify(expr))) == 0
 
 
