@@ -677,11 +677,13 @@ def test_sigterm_sighup_at_random_moments_keep_the_previous_report(tmp_path: Pat
     assert run.wait() == 0
     length = time.perf_counter() - start  # from the first case's start to the end
     rng, interrupted = random.Random(signum), 0
-    for seed in range(3):
+    for seed in range(6):  # 3 at random moments; then, if every one came after the end (a run
+        if seed >= 3 and interrupted:  # faster than the first, timed under load), up to 3 early
+            break
         before = snapshot(out / "tiny")
         run = Run(tiny(tmp_path, title=f"v{seed + 1}", t_end=2), out)
         run.wait_for("running")  # the handlers are set by then (the command has started)
-        time.sleep(length * 0.8 * rng.random())
+        time.sleep(length * (0.8 * rng.random() if seed < 3 else 0.05))
         run.proc.send_signal(signum)
         code = run.wait()
         last = run.stderr().strip().splitlines()[-1]
