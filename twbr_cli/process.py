@@ -33,14 +33,6 @@ PR_SET_PDEATHSIG = 1
 PARENT_POLL_S = 0.5
 
 
-def usable_cpus() -> int:
-    """The CPUs this process may run on (its affinity mask on Linux, else the machine's count)."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # not Linux
-        return os.cpu_count() or 1
-
-
 @contextlib.contextmanager
 def deferred_interrupts(deliver: bool = True) -> Iterator[None]:
     """Hold SIGINT, SIGTERM and SIGHUP for the block, then deliver the first that came (as if it

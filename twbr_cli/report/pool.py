@@ -39,7 +39,7 @@ from contextlib import contextmanager
 
 from matplotlib.figure import Figure
 
-from ..process import deferred_interrupts, die_with_parent, usable_cpus
+from ..process import deferred_interrupts, die_with_parent
 from . import raster
 
 #: Set to ``1`` to draw every figure in process (debugging, profiling, a platform where forking
@@ -51,7 +51,11 @@ MAX_WORKERS = 4
 
 def default_workers() -> int:
     """Workers of a pool: the CPUs this process may use, at most :data:`MAX_WORKERS`."""
-    return min(MAX_WORKERS, usable_cpus())
+    try:
+        n = len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        n = os.cpu_count() or 1
+    return max(1, min(MAX_WORKERS, n))
 
 
 def parallel_possible() -> bool:

@@ -44,7 +44,16 @@ def _distributed() -> Any:
         raise InputError(DASK_MISSING) from None
     return distributed
 
-def _kill_workers(pool: ProcessPoolExecutor) -> None:
+#: Signals a sweep handles as it handles SIGINT (Ctrl-C): keep the finished chunks, say so.
+STOP_SIGNALS = INTERRUPT_SIGNALS
+
+
+def _die_with_parent(parent: int) -> None:
+    """Worker initializer: end this process when ``parent`` (the sweep's main process) ends."""
+    die_with_parent(parent, watch=True)
+
+
+def kill_workers(pool: ProcessPoolExecutor) -> None:
     """Kill the pool's worker processes now (a chunk half done is lost; it is recomputed)."""
     kill = getattr(pool, "kill_workers", None)  # Python >= 3.14
     if kill is not None:
@@ -89,14 +98,8 @@ class Executor:
         if self.pool is None:
             # fork: workers inherit the compiled kernels (warmed up before), no re-import.
             self.pool = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("fork"),
-                                            initializer=die_with_parent, initargs=(os.getpid(), True))
+                                            initializer=_die_with_parent, initargs=(os.getpid(),))
         return self.pool
-
-    def submit(self, fn: Any, item: Any) -> Any:
-        """Start ``fn(item)`` on a worker; returns its future (``.result()`` waits)."""
-        if self.client is not None:
-            return self.client.submit(fn, item, pure=False)
-        return self._local_pool().submit(fn, item)
 
     def map_unordered(self, fn: Any, items: list[Any]) -> Iterator[tuple[Any, Any]]:
         """Yield ``(item, result)`` as each finishes."""
@@ -123,7 +126,7 @@ class Executor:
         """Release the workers; ``kill``: stop them now (after an interruption or an error)."""
         if self.pool is not None:
             if kill:
-                _kill_workers(self.pool)
+                kill_workers(self.pool)
             else:
                 self.pool.shutdown(wait=True)
             self.pool = None
@@ -170,7 +173,7 @@ class Interruptions:
 
     def __enter__(self) -> Interruptions:
         if threading.current_thread() is threading.main_thread():
-            for sig in INTERRUPT_SIGNALS:
+            for sig in STOP_SIGNALS:
                 prev = signal.getsignal(sig)
                 if sig == signal.SIGINT and prev is not signal.default_int_handler:
                     continue  # someone else (a caller, a test runner) handles Ctrl-C: keep theirs

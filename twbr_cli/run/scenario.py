@@ -17,6 +17,7 @@ import os
 import threading
 import time
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -28,12 +29,12 @@ from ..dynamics.state import STATE_LABELS
 from ..errors import Interrupted
 from ..kinds import DEFAULT_KIND, KINDS, kind_of
 from ..kinds.base import CSV_COLUMNS
-from ..process import usable_cpus
+from ..process import die_with_parent
 from ..records import Case, CaseResult, Scenario, ScenarioResult
 from ..report.common import versions
 from ..sim.settings import IntegrationSettings, SimulationError
 from ..sim.wheels import WHEEL_COLUMNS
-from .executor import Executor
+from .executor import kill_workers
 from .files import FolderWrite, json_safe, report_folder, strict_json
 from .index import check_index, write_index
 
@@ -68,7 +69,9 @@ def case_workers(scenario: Scenario, workers: int | None = None) -> int:
     long = sum(kind_of(c).runs_long for c in scenario.cases)
     if os.environ.get(SERIAL_CASES_ENV, "") == "1" or "fork" not in multiprocessing.get_all_start_methods():
         return 0
-    n = min(usable_cpus() if workers is None else workers, long)
+    if workers is None:
+        workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    n = min(workers, long)
     return n if n >= 2 else 0
 
 
@@ -91,25 +94,28 @@ def run_scenario(scenario: Scenario, on_case: Callable[[CaseResult], None] | Non
     """
     cases, total = scenario.cases, len(scenario.cases)
     n = case_workers(scenario, workers) if workers != 1 else 0
-    pool = Executor(None, n) if n else None  # local processes, forked, dying with this one
-    futures = {}
-    if pool is not None:
+    pool = futures = None
+    if n:
+        pool = ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("fork"),
+                                   initializer=die_with_parent, initargs=(os.getpid(),))
         futures = {i: pool.submit(run_case, c) for i, c in enumerate(cases) if kind_of(c).runs_long}
     results = []
     try:
         for index, case in enumerate(cases):
             if on_case_start is not None:
                 on_case_start(case, index, total)
-            result = futures[index].result() if index in futures else run_case(case)
+            result = futures[index].result() if futures and index in futures else run_case(case)
             results.append(result)
             if on_case is not None:
                 on_case(result)
     except BaseException:
         if pool is not None:
-            pool.close(kill=True)
+            kill_workers(pool)
+            pool = None
         raise
-    if pool is not None:
-        pool.close()
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True)
     return ScenarioResult(scenario=scenario, cases=results)
 
 
