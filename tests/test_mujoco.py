@@ -405,5 +405,7 @@ def test_an_interrupted_run_kills_its_case_workers() -> None:
     slow = CROSS.replace("t_end: 0.4", "t_end: 20")  # ~10 s a MuJoCo case: still running when stopped
     with pytest.raises(KeyboardInterrupt):
         run_scenario(parse_scenario(slow), on_case_start=stop, workers=2)
+    for w in workers:
+        w.join(10.0)  # reaped (the pool's own thread may be looking at them too)
     assert len(workers) == 2 and multiprocessing.active_children() == []
     assert [w.exitcode for w in workers] == [-signal.SIGKILL] * 2
