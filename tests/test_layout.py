@@ -39,6 +39,13 @@ LATE_IMPORTS: dict[tuple[str, str], str] = {
     "compiled loads it, and the scipy path runs without it",
     ("__main__", "cli"): "the console script enters here, then imports the CLI, so that a Ctrl-C while "
     "typer imports ends in one line, not a traceback",
+    ("kinds.open_loop", "report.open_loop"): "a report imports matplotlib (0.35 s): the page and figures are "
+    "imported when asked for, so that the case engine (run.engine), which parses and runs cases, never loads it",
+    ("kinds.closed_loop", "report.closed_loop"): "as kinds.open_loop's report: matplotlib only for a page",
+    ("kinds.mujoco", "report.crosscheck"): "as kinds.open_loop's report: matplotlib only for a page",
+    ("run.engine", "kinds"): "the CLI imports the engine and forks its worker before anything heavy is "
+    "imported; the kinds (numpy and the case modules) are imported after, in both processes",
+    ("run.engine", "sim.jit"): "numba's set-up, in the engine's worker only",
     ("kinds.mujoco", "sim.mujoco_plant"): "the plant imports mujoco (the optional extra twbr[mujoco]) at "
     "its top; only a MuJoCo case that runs loads it, so twbr without mujoco imports and runs",
 }

@@ -220,16 +220,19 @@ def run(
     written); 3 a case's simulation failed (the other cases and the report are written);
     130 interrupted (Ctrl-C, SIGTERM, SIGHUP: the previous report is kept).
     """
-    from .report.pool import figure_pool
-    from .run.scenario import run_scenario_file
+    from .run.engine import case_engine
 
     console = Console(quiet, as_json)
     _kept(f"no new report was put in place; what {out} held before is as it was")
     try:
-        with forced(force), figure_pool():  # the report's figures drawn on worker processes, stopped after
-            result = run_scenario_file(scenario, out, on_case=console.case_finished,
-                                       on_case_start=console.case_started)
-            _kept(f"the new report {result.out_dir} is in place")  # a signal from here on comes after it
+        with case_engine():  # forked first: it loads numba while this process imports the rest
+            from .report.pool import figure_pool
+            from .run.scenario import run_scenario_file
+
+            with forced(force), figure_pool():  # the report's figures drawn on worker processes
+                result = run_scenario_file(scenario, out, on_case=console.case_finished,
+                                           on_case_start=console.case_started)
+                _kept(f"the new report {result.out_dir} is in place")  # a signal from here on comes after it
     except TwbrError as err:
         raise _fail(err) from None
     console.study_finished(result)
@@ -292,8 +295,7 @@ def reproduce_paper(
     Exit codes as for run: 0 all passed, 1 a check failed, 2 bad input, 3 a simulation failed.
     """
     from .config.shipped import shipped_dir
-    from .report.pool import figure_pool
-    from .run.paper import reproduce_paper as _reproduce
+    from .run.engine import case_engine
 
     console = Console(quiet, as_json)
     folder = scenarios if scenarios is not None else shipped_dir()
@@ -306,10 +308,14 @@ def reproduce_paper(
     _kept(f"the studies finished before it are in place in {out}; the one running was discarded "
           "(its previous report is as it was)")
     try:
-        with forced(force), figure_pool():  # one pool of figure workers for every page, stopped after
-            ok = _reproduce(folder, out, on_study=on_study, say=console.result,
-                            on_case=console.case_finished, on_case_start=console.case_started)
-            _kept(f"every study's report and the ledger are in place in {out}")
+        with case_engine():  # forked first: it loads numba while this process imports the rest
+            from .report.pool import figure_pool
+            from .run.paper import reproduce_paper as _reproduce
+
+            with forced(force), figure_pool():  # one pool of figure workers for every page
+                ok = _reproduce(folder, out, on_study=on_study, say=console.result,
+                                on_case=console.case_finished, on_case_start=console.case_started)
+                _kept(f"every study's report and the ledger are in place in {out}")
     except TwbrError as err:
         raise _fail(err) from None
     ledger_file = out / "ledger.json"

@@ -7,6 +7,10 @@ module here and one entry below; nothing else tests a case's kind.
 
 from __future__ import annotations
 
+import time
+
+from ..records import Case, CaseResult
+from ..sim.settings import SimulationError
 from .base import CaseKind
 from .closed_loop import CLOSED_LOOP
 from .mujoco import MUJOCO
@@ -21,3 +25,12 @@ DEFAULT_KIND: str = next(iter(KINDS))
 def kind_of(case) -> CaseKind:
     """The kind of a case (:class:`twbr_cli.records.Case`)."""
     return KINDS[case.kind]
+
+
+def run_case(case: Case) -> CaseResult:
+    """One case by its kind; a failed simulation is a failed result, not an exception."""
+    start = time.perf_counter()
+    try:
+        return kind_of(case).run(case)
+    except SimulationError as err:
+        return kind_of(case).failed(case, err, time.perf_counter() - start)

@@ -256,6 +256,10 @@ class CaseKind:
     (the study page of a scenario whose cases are of this kind) and :attr:`figures` (its
     figure functions, for the Python API). Sweeps: the ``sweep_*``
     methods.
+
+    A kind imports its report module (and so matplotlib, about 0.35 s) inside :meth:`render`,
+    :attr:`figures` and :meth:`page_figures`, never at its top: a process that only parses
+    and runs cases (the case engine of :mod:`twbr_cli.run.engine`) never loads it.
     """
 
     name: ClassVar[str]
@@ -272,8 +276,6 @@ class CaseKind:
     keys: ClassVar[tuple[str, ...]] = ()
     sections: ClassVar[dict[str, Callable[[Node, Problems], Any]]] = {}
     csv_columns: ClassVar[tuple[str, ...]] = ()
-    #: The report page's figures by key: ``make(case results) -> matplotlib Figure``.
-    figures: ClassVar[dict[str, Callable[[Any], Any]]] = {}
 
     # ---- schema and running
 
@@ -324,6 +326,11 @@ class CaseKind:
 
     def render(self, result: ScenarioResult, paper_rows: list[dict[str, Any]]) -> str:
         raise NotImplementedError
+
+    @property
+    def figures(self) -> dict[str, Callable[[Any], Any]]:
+        """The report page's figures by key: ``make(case results) -> matplotlib Figure``."""
+        return {}
 
     def page_figures(self, result: ScenarioResult) -> dict[str, Callable[[], Any]]:
         """Figures of the study page this kind draws over *all* of ``result``'s cases, by key,

@@ -54,7 +54,6 @@ from ..dynamics.params import PARAM_KEYS
 from ..dynamics.state import STATE_LABELS
 from ..errors import InputError
 from ..records import Case, CaseResult, ScenarioResult
-from ..report.closed_loop import FIGURES, controller_rows, render_closed_loop
 from ..schema.located import (
     Node,
     Problems,
@@ -366,7 +365,6 @@ class ClosedLoop(CaseKind):
     keys: ClassVar[tuple[str, ...]] = names(CLOSED_LOOP_TABLE) + REFUSED_OPEN_LOOP_KEYS
     sections: ClassVar[dict[str, Any]] = {"controller": _parse_controller_mapping}
     csv_columns: ClassVar[tuple[str, ...]] = CSV_EXTRA
-    figures: ClassVar[dict[str, Any]] = FIGURES
 
     def parse(self, mapping: dict[str, Node], node: Node, problems: Problems, common: dict[str, Any] | None,
               ctx: CaseContext) -> Case | None:
@@ -391,6 +389,8 @@ class ClosedLoop(CaseKind):
         return result
 
     def summary(self, result: CaseResult) -> dict[str, Any]:
+        from ..report.closed_loop import controller_rows
+
         case = result.case
         return {"controller_model": case.controller.model.value,
                 "controller": controller_rows(case.controller),
@@ -409,7 +409,15 @@ class ClosedLoop(CaseKind):
                 f"work-energy residual = {m['work_energy_residual']:.2e} J")
 
     def render(self, result: ScenarioResult, paper_rows: list[dict[str, Any]]) -> str:
+        from ..report.closed_loop import render_closed_loop
+
         return render_closed_loop(result, paper_rows)
+
+    @property
+    def figures(self) -> dict[str, Any]:
+        from ..report.closed_loop import FIGURES
+
+        return FIGURES
 
     # ---- sweeps
 

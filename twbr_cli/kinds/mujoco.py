@@ -37,7 +37,6 @@ from ..dynamics.state import N_STATE, Idx
 from ..dynamics.torques import Drive
 from ..errors import InputError
 from ..records import Case, CaseResult, ScenarioResult
-from ..report.crosscheck import render_crosscheck, start_figures
 from ..schema.located import Node, Problems, join, read_int, read_mapping, read_number, read_string
 from ..schema.reference import Key, names
 from ..sim.metrics import energy_summary
@@ -320,9 +319,13 @@ class Mujoco(CaseKind):
                 f"after: {result.metrics['outcome']}")
 
     def render(self, result: ScenarioResult, paper_rows: list[dict[str, Any]]) -> str:
+        from ..report.crosscheck import render_crosscheck
+
         return render_crosscheck(result)
 
     def page_figures(self, result: ScenarioResult) -> dict[str, Callable[[], Any]]:
+        from ..report.crosscheck import start_figures
+
         return start_figures(result)
 
     def torque_words(self, case: Case) -> list[str]:

@@ -25,7 +25,6 @@ import numpy as np
 from ..dynamics.state import STATE_LABELS
 from ..dynamics.torques import Drive
 from ..records import Case, CaseResult, ScenarioResult
-from ..report.open_loop import FIGURES, render_open_loop
 from ..schema.located import Node, Problems, join, read_number, read_string
 from ..schema.reference import Key, names
 from ..sim import batch
@@ -114,7 +113,6 @@ class OpenLoop(CaseKind):
 
     name: ClassVar[str] = "open_loop"
     keys: ClassVar[tuple[str, ...]] = names(OPEN_LOOP_TABLE)
-    figures: ClassVar[dict[str, Any]] = FIGURES
     sections: ClassVar[dict[str, Any]] = {"tau": _parse_top_tau}
     csv_columns: ClassVar[tuple[str, ...]] = CSV_EXTRA
 
@@ -213,7 +211,15 @@ class OpenLoop(CaseKind):
         return line
 
     def render(self, result: ScenarioResult, paper_rows: list[dict[str, Any]]) -> str:
+        from ..report.open_loop import render_open_loop
+
         return render_open_loop(result, paper_rows)
+
+    @property
+    def figures(self) -> dict[str, Any]:
+        from ..report.open_loop import FIGURES
+
+        return FIGURES
 
     # ---- sweeps
 

@@ -25,19 +25,19 @@ from ..analysis.paper import paper_comparison
 from ..config.scenario import load_scenario
 from ..dynamics.state import STATE_LABELS
 from ..errors import Interrupted
-from ..kinds import DEFAULT_KIND, KINDS, kind_of
+from ..kinds import DEFAULT_KIND, KINDS, kind_of, run_case
 from ..kinds.base import CSV_COLUMNS
 from ..process import fork_available, forked_pool, stopped_at_end, usable_cpus
 from ..records import Case, CaseResult, Scenario, ScenarioResult
 from ..report.common import versions
-from ..sim.settings import IntegrationSettings, SimulationError
+from ..sim.settings import IntegrationSettings
 from ..sim.wheels import WHEEL_COLUMNS
+from . import engine
+from .engine import SERIAL_CASES_ENV
 from .files import FolderWrite, json_safe, report_folder, strict_json, written_meanwhile
 from .index import check_index, write_index
 
 SUMMARY_SCHEMA_VERSION = 1
-#: Set to ``1`` to run every case of ``twbr run`` in its process (no case workers).
-SERIAL_CASES_ENV = "TWBR_SERIAL_CASES"
 
 
 def settings_dict(settings: IntegrationSettings) -> dict[str, Any]:
@@ -47,15 +47,6 @@ def settings_dict(settings: IntegrationSettings) -> dict[str, Any]:
         "max_step": settings.max_step if np.isfinite(settings.max_step) else "inf",
         "t_end": settings.t_end, "sample_dt": settings.sample_dt,
     }
-
-
-def run_case(case: Case) -> CaseResult:
-    """One case by its kind; a failed simulation is a failed result, not an exception."""
-    start = time.perf_counter()
-    try:
-        return kind_of(case).run(case)
-    except SimulationError as err:
-        return kind_of(case).failed(case, err, time.perf_counter() - start)
 
 
 def case_workers(scenario: Scenario, workers: int | None = None) -> int:
@@ -83,9 +74,10 @@ def run_scenario(scenario: Scenario, on_case: Callable[[CaseResult], None] | Non
 
     ``workers``: processes for the long cases (:func:`case_workers`; ``None``: one per CPU;
     the default 1 runs everything here, as library use expects). They are forked at the start
-    and run the long cases while this process runs the others; the results are the same
-    numbers either way (each case is computed alone). On Ctrl-C or an error the workers are
-    killed before the exception goes on.
+    and run the long cases while this process runs the others; within
+    :func:`~twbr_cli.run.engine.case_engine` (the CLI's) the others run on the engine's worker
+    instead. The results are the same numbers either way (each case is computed alone). On
+    Ctrl-C or an error the workers are killed before the exception goes on.
     """
     cases, total = scenario.cases, len(scenario.cases)
     n = case_workers(scenario, workers) if workers != 1 else 0
@@ -94,10 +86,11 @@ def run_scenario(scenario: Scenario, on_case: Callable[[CaseResult], None] | Non
     with workers_block as pool:  # killed if a case, a callback or Ctrl-C ends the block
         futures = ({i: pool.submit(run_case, c) for i, c in enumerate(cases) if kind_of(c).runs_long}
                    if pool is not None else {})
+        on_engine = {i: engine.submit(c) for i, c in enumerate(cases) if i not in futures}
         for index, case in enumerate(cases):
             if on_case_start is not None:
                 on_case_start(case, index, total)
-            result = futures[index].result() if index in futures else run_case(case)
+            result = futures[index].result() if index in futures else engine.result(on_engine[index], case)
             results.append(result)
             if on_case is not None:
                 on_case(result)

@@ -43,6 +43,19 @@ def njit(fn: Any = None, **options: Any) -> Any:
     return compile_ if fn is None else compile_(fn)
 
 
+def _one(x: float) -> float:
+    return x + 1.0
+
+
+def warm_up() -> None:
+    """Import numba and load one trivial kernel from the disk cache (compiling it the first
+    time): numba's one-time set-up of a process, importing its CPU target's registries, about
+    0.6 s of a warm compiled case's first run here, against 0.03 s for each kernel loaded
+    after it. :mod:`twbr_cli.run.engine` does it on a worker while the command reads the
+    scenario and imports the report's packages."""
+    njit(_one)(1.0)
+
+
 #: Seconds a held Ctrl-C waits before :data:`HELD_NOTICE` is printed (a compiled kernel
 #: returns within milliseconds; only a compile takes longer).
 HELD_NOTICE_S = 0.5

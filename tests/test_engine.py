@@ -1,0 +1,156 @@
+"""The case engine (twbr_cli/run/engine.py): within its block a scenario's cases run on one
+forked worker, with the numbers, order and callbacks of the in-process run; a dead worker is not
+fatal; an interrupted block leaves no process behind; ``twbr run`` uses it and its parent never
+loads numba."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import twbr_cli.kinds
+from twbr_cli.config.scenario import load_scenario
+from twbr_cli.process import fork_available
+from twbr_cli.run import engine
+from twbr_cli.run.scenario import run_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+needs_fork = pytest.mark.skipif(not fork_available(), reason="no fork start method")
+_real_run_case = twbr_cli.kinds.run_case
+
+
+def _short(name: str, t_end: float):
+    s = load_scenario(ROOT / "scenarios" / name)
+    short = dataclasses.replace(s.settings, t_end=t_end)
+    return dataclasses.replace(s, settings=short,
+                               cases=tuple(dataclasses.replace(c, settings=short) for c in s.cases))
+
+
+def _where_run(case):
+    """``kinds.run_case``, tagging the result with the process that computed it."""
+    result = _real_run_case(case)
+    result.seconds = -float(os.getpid())  # (a field the comparison below leaves out)
+    return result
+
+
+_where_run.__module__, _where_run.__qualname__ = "twbr_cli.kinds", "run_case"  # what the worker unpickles
+
+
+@pytest.fixture
+def engine_on(monkeypatch: pytest.MonkeyPatch):
+    """The engine as the CLI starts it, though this test process has loaded numba already; its
+    cases tagged with the pid that ran them."""
+    monkeypatch.setattr(engine, "wanted", lambda: True)
+    monkeypatch.setattr(twbr_cli.kinds, "run_case", _where_run)
+
+
+def _same(a, b) -> None:
+    assert [c.case.id for c in a.cases] == [c.case.id for c in b.cases]
+    for x, y in zip(a.cases, b.cases):
+        assert np.array_equal(x.t, y.t) and np.array_equal(x.states, y.states)
+        assert np.array_equal(x.energy_series, y.energy_series)
+        assert x.energy == y.energy and x.checks == y.checks
+        assert x.metrics.keys() == y.metrics.keys()
+        assert all(np.array_equal(x.metrics[k], y.metrics[k], equal_nan=True) for k in x.metrics)
+        assert x.trajectory.extra.keys() == y.trajectory.extra.keys()
+        assert all(np.array_equal(x.trajectory.extra[k], y.trajectory.extra[k]) for k in x.trajectory.extra)
+
+
+@needs_fork
+@pytest.mark.parametrize("name", ["paper-open-loop.yaml", "paper-closed-loop.yaml"])
+def test_cases_on_the_engine_are_the_in_process_numbers(name: str, engine_on) -> None:
+    scenario = _short(name, 2.0)
+    here = run_scenario(scenario)
+    calls: list[tuple[str, str]] = []
+    with engine.case_engine():
+        worker = next(iter(engine._active[0]._processes))
+        there = run_scenario(scenario, on_case=lambda r: calls.append(("end", r.case.id)),
+                             on_case_start=lambda c, i, n: calls.append(("start", c.id)))
+    assert {c.seconds for c in here.cases} == {-float(os.getpid())}
+    assert {c.seconds for c in there.cases} == {-float(worker)}, "every case ran on the engine's worker"
+    assert calls == [(what, c.id) for c in scenario.cases for what in ("start", "end")]
+    _same(here, there)
+
+
+@needs_fork
+def test_a_dead_engine_worker_leaves_the_cases_to_this_process(engine_on) -> None:
+    scenario = _short("paper-open-loop.yaml", 1.0)
+    with engine.case_engine():
+        worker = next(iter(engine._active[0]._processes))
+        os.kill(worker, signal.SIGKILL)
+        result = run_scenario(scenario)
+        assert not engine._active, "the broken engine was dropped"
+    assert {c.seconds for c in result.cases} == {-float(os.getpid())}
+    _same(run_scenario(scenario), result)
+
+
+def _state(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/status").read_text().split("State:")[1].split("\n")[0].lower()
+    except (OSError, IndexError):
+        return "gone"
+
+
+@needs_fork
+def test_an_interrupted_block_kills_the_engine_worker(engine_on) -> None:
+    scenario = _short("paper-closed-loop.yaml", 1.0)
+    with pytest.raises(KeyboardInterrupt), engine.case_engine():
+        worker = next(iter(engine._active[0]._processes))
+
+        def stop(case, index, total) -> None:
+            raise KeyboardInterrupt
+
+        run_scenario(scenario, on_case_start=stop)
+    assert not engine._active
+    assert _state(worker) in ("gone", "z (zombie)"), _state(worker)
+
+
+def test_no_engine_where_it_cannot_help(monkeypatch: pytest.MonkeyPatch) -> None:
+    """numba already loaded here (as in this test process), ``TWBR_SERIAL_CASES=1``: no worker;
+    the block is then transparent."""
+    import numba  # noqa: F401
+
+    assert not engine.wanted()
+    monkeypatch.delitem(sys.modules, "numba")
+    monkeypatch.setenv(engine.SERIAL_CASES_ENV, "1")
+    assert not engine.wanted()
+    with engine.case_engine():
+        assert not engine._active and engine.submit(None) is None
+
+
+@needs_fork
+def test_twbr_run_runs_its_cases_on_the_engine_and_never_loads_numba(tmp_path: Path) -> None:
+    """The CLI's own process: the cases' numbers come back from the engine, and numba (which only
+    the engine's worker loads) is not in the parent's modules when the command ends."""
+    text = (ROOT / "scenarios" / "paper-open-loop.yaml").read_text(encoding="utf-8")
+    path = tmp_path / "s.yaml"
+    path.write_text(text.replace("t_end: 100", "t_end: 2"), encoding="utf-8")
+    script = ("import sys, atexit\n"
+              "atexit.register(lambda: print('numba loaded:', 'numba' in sys.modules, file=sys.stderr))\n"
+              "from twbr_cli.cli import main\n"
+              f"sys.argv = ['twbr', 'run', {str(path)!r}, '--out', {str(tmp_path / 'a')!r}, '-q']\n"
+              "main()\n")
+    env = {k: v for k, v in os.environ.items() if k not in (engine.SERIAL_CASES_ENV, "TWBR_SERIAL_FIGURES")}
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert "numba loaded: False" in done.stderr
+    serial = subprocess.run([sys.executable, "-m", "twbr_cli", "run", str(path), "--out", str(tmp_path / "b"), "-q"],
+                            capture_output=True, text=True, env={**env, engine.SERIAL_CASES_ENV: "1"}, timeout=300)
+    assert serial.returncode == 0, serial.stderr
+    a, b = (json.loads((tmp_path / d / "paper-open-loop" / "summary.json").read_text()) for d in "ab")
+    for case in a["cases"]:
+        for key in ("energy", "final_state", "nfev", "samples", "checks"):
+            assert a["cases"][case][key] == b["cases"][case][key], (case, key)
+    for d in "ab":
+        for case in ("MM", "CM"):
+            assert (tmp_path / d / "paper-open-loop" / f"trajectory-{case}.csv").is_file()
+    assert ((tmp_path / "a" / "paper-open-loop" / "trajectory-MM.csv").read_bytes()
+            == (tmp_path / "b" / "paper-open-loop" / "trajectory-MM.csv").read_bytes())
