@@ -5,6 +5,7 @@ error, ``TWBR_SERIAL_FIGURES=1`` draws in process, and no worker outlives its bl
 from __future__ import annotations
 
 import dataclasses
+import multiprocessing
 import os
 import signal
 from pathlib import Path
@@ -86,6 +87,59 @@ def test_lone_figure_drawn_in_process() -> None:
         one = figures.collect({"only": figures.draw(_small_figure())})
         assert pool._active.executor is None  # no process started for one figure
     assert one == {"only": figures.embed(_small_figure())} and one["only"].width == 200
+
+
+_BUILT: list[int] = []
+
+
+def _small_made() -> Figure:
+    """:func:`_small_figure`, noting the process that built it."""
+    _BUILT.append(os.getpid())
+    return _small_figure()
+
+
+@needs_fork
+def test_figures_the_workers_build_have_the_serial_bytes_and_sizes() -> None:
+    """A page's figures given as the functions that build them: built and drawn by the workers
+    (this process builds none), the PNGs and sizes of building and drawing here, the batch's
+    workers gone with the block."""
+    cases = _short_paper_study().cases
+    makers = (figures.fig4_path, figures.fig6_energy, figures.contact_figure)
+    serial = [figures.embed(make(cases)) for make in makers]
+    _BUILT.clear()
+    with pool.figure_pool(workers=2):
+        pending = [figures.draw(lambda make=make: (_BUILT.append(os.getpid()), make(cases))[1]) for make in makers]
+        assert not pool._active.batches, "nothing forked before a PNG is asked for"
+        made = figures.collect(pending)
+        assert len(pool._active.batches) == 1 and pool._active.executor is None  # nothing pickled
+    assert _BUILT == [], "built in the workers, not here"
+    assert made == serial and [(m.width, m.height) for m in made] == [(s.width, s.height) for s in serial]
+    assert multiprocessing.active_children() == []  # the batch's workers ended with the block
+
+
+@needs_fork
+def test_a_lone_figure_to_build_is_built_here() -> None:
+    _BUILT.clear()
+    with pool.figure_pool(workers=2):
+        one = figures.collect(figures.draw(_small_made))
+        assert not pool._active.batches
+    assert _BUILT == [os.getpid()] and one == figures.embed(_small_figure()) and one.width == 200
+
+
+@needs_fork
+def test_a_figure_the_workers_fail_to_build_is_the_serial_error() -> None:
+    with pytest.raises(ValueError) as serial:
+        figures.embed(_bad_figure())
+    with pytest.raises(ValueError) as parallel, pool.figure_pool(workers=2):
+        figures.collect([figures.draw(_bad_figure), figures.draw(_small_made)])
+    assert str(parallel.value) == str(serial.value) and pool._active is None
+
+
+def test_figures_to_build_outside_a_pool_are_built_here() -> None:
+    _BUILT.clear()
+    made = figures.collect([figures.draw(_small_made), figures.draw(_small_made, "svg")])
+    assert _BUILT == [os.getpid()] * 2
+    assert made[0] == figures.embed(_small_figure()) and made[1].startswith("<svg") and made[1].width == 200
 
 
 def _stop_signalled(monkeypatch: pytest.MonkeyPatch) -> list[str]:

@@ -8,6 +8,7 @@ import json
 import math
 import os
 import re
+import warnings
 from pathlib import Path
 
 import pytest
@@ -176,15 +177,19 @@ def test_strict_json_nulls_with_reasons() -> None:
     json.loads(strict_json(value))  # allow_nan=False: raises if anything non-finite were left
 
 
-def test_zero_reference_energy_says_so(tmp_path: Path) -> None:
+def test_zero_reference_energy_says_so(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """A robot hanging at rest: E0 = 0; the relative drift is undefined, said in the summary and
-    the check, with the absolute drift beside it; summary.json is strict JSON."""
+    the check, with the absolute drift beside it; summary.json is strict JSON; the report's
+    relative-drift figure leaves the undefined drift out without a numpy warning."""
     text = (OPEN.replace("gamma: pi/2", "gamma: pi").replace("u: 4", "u: 0")
             .replace("theta_dot: pi/5", "theta_dot: 0").replace("gamma_dot: pi/10", "gamma_dot: 0"))
     path = tmp_path / "hang.yaml"
     path.write_text(text, encoding="utf-8")
     out = tmp_path / "out"
-    with pytest.warns(RuntimeWarning):  # the report's relative-drift figure divides by E0 = 0
+    monkeypatch.setenv("TWBR_SERIAL_FIGURES", "1")  # the figures built here, where a warning is seen
+    monkeypatch.setenv("TWBR_SERIAL_CASES", "1")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
         res = CliRunner().invoke(app, ["run", str(path), "--out", str(out), "-q"])
     assert res.exit_code == 1, res.output
     raw = (out / "paper-open-loop" / "summary.json").read_text(encoding="utf-8")

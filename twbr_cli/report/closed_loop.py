@@ -153,8 +153,8 @@ def render_closed_loop(
     laws = controller_laws(cases)
     smc = "sliding_mode" in laws
     # a study without a sliding-mode case has no sliding variables to draw
-    # all submitted, then collected: drawn on the figure pool (report.pool) while the next is built
-    drawn = collect({key: draw(make(cases), fig_format) for key, make in FIGURES.items()
+    # all submitted, then collected: built and drawn on the figure pool's workers (report.pool)
+    drawn = collect({key: draw(lambda make=make: make(cases), fig_format) for key, make in FIGURES.items()
                      if key != "sliding" or smc})
     s = result.scenario
     base = s.params

@@ -93,8 +93,8 @@ def start_figures(result: ScenarioResult, found: list[dict[str, Any]] | None = N
 def render_crosscheck(result: ScenarioResult, fig_format: str = "png") -> str:
     """The cross-check report of one scenario, as a self-contained HTML string."""
     found = crosscheck.starts(result)
-    figs = {key: figures.draw(make(), fig_format) for key, make in start_figures(result, found).items()}
-    figs = figures.collect(figs)  # drawn on the figure pool meanwhile
+    figs = {key: figures.draw(make, fig_format) for key, make in start_figures(result, found).items()}
+    figs = figures.collect(figs)  # built and drawn on the figure pool's workers meanwhile
     other = [c for c in result.cases if not any(c.case_id in (s["label"].split(", ")) for s in found)]
     # the animation in the figures' colours and labels (a MuJoCo case's Model is MM only as what
     # it is checked against, so it is named by its plant)

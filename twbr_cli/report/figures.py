@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import base64
 import io
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
 import matplotlib
@@ -285,7 +285,8 @@ def fig6_energy(results: Sequence[Drawable]) -> Figure:
         # MM drawn above CM: its flat line would otherwise hide under CM's oscillation.
         z = 3 if r.model is Model.MODIFIED else 2
         dense_line(ax_e, r.t, r.energy_series, n_col, linewidth=1.4 if z == 3 else 0.7, zorder=z, **st)
-        rel = np.abs(r.energy_series - r.energy_series[0]) / abs(r.energy_series[0])
+        with np.errstate(divide="ignore", invalid="ignore"):  # E0 = 0: no relative drift, not drawn
+            rel = np.abs(r.energy_series - r.energy_series[0]) / abs(r.energy_series[0])
         dense_line(ax_d, r.t, np.maximum(rel, DRIFT_FLOOR), n_col, linewidth=0.7, zorder=z, **st)
     ax_e.set_xlabel("t [s]")
     ax_e.set_ylabel("E = T + U [J]")
@@ -411,36 +412,47 @@ def embed(fig: Figure, fmt: str = "png") -> Embedded:
 class Pending:
     """A figure being drawn for a page (:func:`draw`); :meth:`result` is its :class:`Embedded`."""
 
-    def __init__(self, drawing: pool.Drawing | None, done: Embedded | None, width: int, height: int) -> None:
-        self._drawing, self._done, self.width, self.height = drawing, done, width, height
+    def __init__(self, drawing: pool.Drawing | None, done: Embedded | None) -> None:
+        self._drawing, self._done = drawing, done
 
     def result(self) -> Embedded:
         if self._done is None:
             png = self._drawing.result()
             self._done = Embedded("data:image/png;base64," + base64.b64encode(png).decode("ascii"))
-            self._done.width, self._done.height = self.width, self.height
+            self._done.width, self._done.height = _css_size(self._drawing.size)
             self._drawing = None
         return self._done
 
 
-def draw(fig: Figure, fmt: str = "png", parallel: bool = True) -> Pending:
+def _css_size(inches: Sequence[float]) -> tuple[int, int]:
+    w, h = inches
+    return round(w * CSS_PX_PER_INCH), round(h * CSS_PX_PER_INCH)
+
+
+def draw(fig: Figure | Callable[[], Figure], fmt: str = "png", parallel: bool = True) -> Pending:
     """Start embedding ``fig`` (as :func:`embed`): a PNG goes to the workers of the current
     :func:`twbr_cli.report.pool.figure_pool` when ``parallel`` (else, and for SVG, it is drawn
     now). Build all of a page's figures with it, then :func:`collect` them: the workers draw
-    while the next figure is built. ``fig`` must not change afterwards."""
-    w, h = fig.get_size_inches()
-    width, height = round(w * CSS_PX_PER_INCH), round(h * CSS_PX_PER_INCH)
+    while the next figure is built. ``fig`` must not change afterwards.
+
+    ``fig`` may be the function that builds the figure (``make() -> Figure``, e.g. ``lambda:
+    fig5_panels(cases)``): on the pool the workers then build it too (:func:`twbr_cli.report.pool.submit`),
+    which is what a page should do whenever nothing else needs the figure built here."""
     if fmt == "svg":
+        fig = fig if isinstance(fig, Figure) else fig()
         buf = io.BytesIO()
         fig.savefig(buf, format="svg")
         text = buf.getvalue().decode("utf-8")
         out = Embedded(text[text.index("<svg"):])
-        out.width, out.height = width, height
-        return Pending(None, out, width, height)
+        out.width, out.height = _css_size(fig.get_size_inches())
+        return Pending(None, out)
     # laid out and drawn once, dense lines reduced (raster.png_bytes), here or in a worker
-    drawing = pool.submit(fig, PNG_DPI) if parallel else pool.Drawing(None, None, PNG_DPI,
-                                                                       png=raster.png_bytes(fig, PNG_DPI))
-    return Pending(drawing, None, width, height)
+    if not parallel:
+        fig = fig if isinstance(fig, Figure) else fig()
+        drawing = pool.Drawing(None, fig, PNG_DPI, png=raster.png_bytes(fig, PNG_DPI))
+    else:
+        drawing = pool.submit(fig, PNG_DPI)
+    return Pending(drawing, None)
 
 
 def collect(value: Any) -> Any:

@@ -132,14 +132,17 @@ def render_open_loop(
     """The open-loop report of one scenario, as a self-contained HTML string."""
     driven = [c for c in result.cases if c.failure is None and c.metrics.get("work_final") is not None
               and _torque_words(c.case)[2]]
-    drawn = figures.collect({  # all submitted, then collected: drawn on the figure pool
-        "torques": figures.draw(figures.torque_figure(driven), fig_format) if driven else "",
-        "fig4": figures.draw(figures.fig4_path(result.cases), fig_format),
-        "fig5": figures.draw(figures.fig5_panels(result.cases), fig_format),
-        "fig5_zoom": figures.draw(figures.fig5_zoom(result.cases), fig_format),
-        "fig6": figures.draw(figures.fig6_energy(result.cases), fig_format),
-        "contact": figures.draw(figures.contact_figure(result.cases), fig_format),
-        "contact_zoom": figures.draw(figures.contact_figure(result.cases, t_max=CONTACT_ZOOM_S), fig_format),
+    cases = result.cases
+    # all submitted, then collected: built and drawn on the figure pool's workers, the costliest
+    # (Fig. 5's nine panels) first
+    drawn = figures.collect({
+        "fig5": figures.draw(lambda: figures.fig5_panels(cases), fig_format),
+        "torques": figures.draw(lambda: figures.torque_figure(driven), fig_format) if driven else "",
+        "fig4": figures.draw(lambda: figures.fig4_path(cases), fig_format),
+        "fig5_zoom": figures.draw(lambda: figures.fig5_zoom(cases), fig_format),
+        "fig6": figures.draw(lambda: figures.fig6_energy(cases), fig_format),
+        "contact": figures.draw(lambda: figures.contact_figure(cases), fig_format),
+        "contact_zoom": figures.draw(lambda: figures.contact_figure(cases, t_max=CONTACT_ZOOM_S), fig_format),
     })
     s = result.scenario
     models_present = {c.model for c in result.cases}

@@ -10,13 +10,21 @@ unpickles it and returns its :func:`~twbr_cli.report.raster.png_bytes`; the call
 building the next figure meanwhile, and :meth:`Drawing.result` waits for the bytes. A figure
 drawn in a worker is byte for byte the one drawn here (tests/test_figure_pool.py).
 
+A page that needs nothing of its figures here submits the function that builds each one instead
+(``make() -> Figure``; the study pages do). Those are built by the workers too: at the first of
+their PNGs asked for, workers are forked for the batch (every such figure submitted since the
+last batch), inherit what the figures are built from, build and draw them in the order given,
+and send back only the PNG and the figure's size. Neither building nor pickling a figure then
+holds this process up (Fig. 5's nine panels: 0.1-0.3 s to build, 6 MB pickled, up to 0.2 s to
+unpickle), and every worker starts drawing the moment it is forked.
+
 Drawn in process instead, with the same result: outside :func:`figure_pool` (library use, the
 API, tests); when ``TWBR_SERIAL_FIGURES=1`` (:data:`SERIAL_ENV`); where ``fork`` is not a start
 method (a fresh ``spawn`` worker would import matplotlib again, which costs more than a figure);
 and a page's lone figure (the first figure is held, and the pool started only for a second).
 
 The workers: ``min(4, usable CPUs)`` (:func:`default_workers`), started on the second figure and
-kept for the command, stopped when the :func:`figure_pool` block ends, however it ends (an
+kept for the command (a batch's: until the next batch), stopped when the :func:`figure_pool` block ends, however it ends (an
 exception, Ctrl-C: figures not yet started are cancelled, the ones drawing are waited for).
 They leave Ctrl-C to the parent and die with it (:func:`twbr_cli.process.die_with_parent`), so a
 killed ``twbr`` leaves none behind. Stopping them is not cut short by Ctrl-C, SIGTERM or SIGHUP
@@ -31,7 +39,7 @@ from __future__ import annotations
 
 import os
 import pickle
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from concurrent.futures import Future, ProcessPoolExecutor
 from contextlib import contextmanager
 
@@ -62,12 +70,33 @@ def _draw(payload: bytes, dpi: float) -> bytes:
     return raster.png_bytes(pickle.loads(payload), dpi)
 
 
+#: The figures a batch of workers builds (:meth:`_Pool.dispatch`), set while they are forked.
+_BATCH: list[tuple[Callable[[], Figure], float]] = []
+
+
+def made_png(make: Callable[[], Figure], dpi: float) -> tuple[bytes, tuple[float, float]]:
+    """``make()``'s PNG and its size in inches (built and drawn here)."""
+    fig = make()
+    return raster.png_bytes(fig, dpi), tuple(fig.get_size_inches())
+
+
+def _draw_made(index: int) -> tuple[bytes, tuple[float, float]]:
+    """In a worker of a batch: build the batch's ``index``-th figure from what the worker
+    inherited at its fork, and return its PNG and size."""
+    return made_png(*_BATCH[index])
+
+
 class Drawing:
-    """A figure's PNG, drawn now (serial), held (a page's first figure) or drawing in a worker."""
+    """A figure's PNG, drawn now (serial), held (a page's first figure), waiting for its batch
+    (a figure the workers build) or drawing in a worker. :meth:`result` is the PNG;
+    :attr:`size` the figure's size in inches once known."""
 
     def __init__(self, pool: _Pool | None, fig: Figure | None, dpi: float,
-                 future: Future | None = None, png: bytes | None = None) -> None:
+                 future: Future | None = None, png: bytes | None = None,
+                 make: Callable[[], Figure] | None = None) -> None:
         self._pool, self._fig, self._dpi, self._future, self._png = pool, fig, dpi, future, png
+        self._make = make
+        self.size: tuple[float, float] | None = None if fig is None else tuple(fig.get_size_inches())
 
     def _send(self, pool: _Pool) -> None:
         """Hand a held figure to the workers."""
@@ -77,24 +106,36 @@ class Drawing:
     def result(self) -> bytes:
         """The PNG (waits for a worker; raises what drawing raised)."""
         if self._png is None:
+            if self._make is not None and self._future is None and self._pool is not None:
+                self._pool.dispatch()  # this figure's batch: forked now, unless it was alone
             if self._future is not None:
-                self._png = self._future.result()
+                out = self._future.result()
+                if self._make is not None:
+                    self._png, self.size = out
+                else:
+                    self._png = out
+            elif self._make is not None:  # alone in its batch, or no pool: built and drawn here
+                self._png, self.size = made_png(self._make, self._dpi)
             else:  # held and never sent: the page's only figure, drawn here
                 if self._pool is not None and self._pool.held is self:
                     self._pool.held = None
                 fig, self._fig = self._fig, None
                 self._png = raster.png_bytes(fig, self._dpi)
-            self._future = None
+            self._future, self._make = None, None
         return self._png
 
 
 class _Pool:
-    """The worker processes of one :func:`figure_pool` block, started on the second figure."""
+    """The worker processes of one :func:`figure_pool` block: one executor for the figures built
+    here (pickled to it, started on the second figure), and one per batch of figures the workers
+    build (forked when the batch's first PNG is asked for)."""
 
     def __init__(self, workers: int) -> None:
         self.workers = workers
         self.executor: ProcessPoolExecutor | None = None
         self.held: Drawing | None = None
+        self.batch: list[Drawing] = []
+        self.batches: list[ProcessPoolExecutor] = []
 
     def submit_bytes(self, payload: bytes, dpi: float) -> Future:
         if self.executor is None:
@@ -112,11 +153,38 @@ class _Pool:
         drawing._send(self)
         return drawing
 
+    def submit_made(self, make: Callable[[], Figure], dpi: float) -> Drawing:
+        drawing = Drawing(self, None, dpi, make=make)
+        self.batch.append(drawing)
+        return drawing
+
+    def dispatch(self) -> None:
+        """Fork workers for the figures waiting to be built (they inherit what the figures are
+        built from: nothing is pickled to them, only the PNGs back), in the order they were
+        submitted; a lone figure is left to be drawn in process. The workers of the batches
+        before are stopped first (their pages collected them: they are idle), so that no more
+        than one batch's workers live at a time; :meth:`close` stops the last."""
+        global _BATCH
+        batch, self.batch = self.batch, []
+        if len(batch) < 2:
+            return
+        while self.batches:
+            self.batches.pop().shutdown(wait=True)
+        _BATCH = [(d._make, d._dpi) for d in batch]
+        try:
+            executor = forked_pool(min(self.workers, len(batch)))
+            self.batches.append(executor)
+            for i, d in enumerate(batch):  # the first submit forks every worker (a fork pool)
+                d._future = executor.submit(_draw_made, i)
+        finally:
+            _BATCH = []
+
     def close(self) -> None:
         self.held = None
-        if self.executor is not None:
-            self.executor.shutdown(wait=True, cancel_futures=True)
-            self.executor = None
+        self.batch = []
+        for executor in [*self.batches, *([self.executor] if self.executor is not None else [])]:
+            executor.shutdown(wait=True, cancel_futures=True)
+        self.executor, self.batches = None, []
 
 
 _active: _Pool | None = None
@@ -145,10 +213,21 @@ def figure_pool(workers: int | None = None) -> Iterator[None]:
         pool.close()
 
 
-def submit(fig: Figure, dpi: float) -> Drawing:
+def submit(fig: Figure | Callable[[], Figure], dpi: float) -> Drawing:
     """Start drawing ``fig`` as PNG at ``dpi`` (:func:`~twbr_cli.report.raster.png_bytes`): on the
     workers of the current :func:`figure_pool`, else now. Do not change ``fig`` afterwards: a held
-    or queued figure is drawn as it is when it is sent."""
+    or queued figure is drawn as it is when it is sent.
+
+    ``fig`` may instead be a function that builds the figure (``make() -> Figure``): the workers
+    build it themselves, from their copy of this process (:meth:`_Pool.dispatch`), so that
+    neither building nor pickling it holds this process up. Its batch (every such figure
+    submitted since the last batch) is forked when one of their PNGs is first asked for: submit
+    all of a page's figures, then collect them. What ``make`` reads must be in place when it is
+    submitted and not change until then."""
+    if isinstance(fig, Figure):
+        if _active is None:
+            return Drawing(None, fig, dpi, png=raster.png_bytes(fig, dpi))
+        return _active.submit(fig, dpi)
     if _active is None:
-        return Drawing(None, None, dpi, png=raster.png_bytes(fig, dpi))
-    return _active.submit(fig, dpi)
+        return Drawing(None, None, dpi, make=fig)
+    return _active.submit_made(fig, dpi)
