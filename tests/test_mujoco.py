@@ -436,3 +436,26 @@ def test_the_api_gives_the_cross_check_pages_figures() -> None:
     assert len(fig.axes) == 4
     labels = {line.get_label() for line in fig.axes[0].get_lines()}
     assert {"MM (MM)", "CM (CM)"} <= labels and any("mj-soft" in lab for lab in labels), labels
+
+
+def test_the_time_step_loops_normal_forces_are_wheel_forces_vertical_components() -> None:
+    """``wheel_normals`` (the lift-off test of every time step) is ``wheel_forces(...)[:, 2]``
+    to the bit, at every step of a run on which a wheel lifts, lands and rocks."""
+    mujoco = _mujoco()
+    from twbr_cli.config.scenario import load_scenario
+    from twbr_cli.sim import mujoco_plant as mp
+
+    s = load_scenario(Path(__file__).resolve().parents[1] / "scenarios" / "crosscheck-mujoco.yaml")
+    case = next(c for c in s.cases if c.id == "paper-mj-soft")  # lifts at 0.62 s, rocks after
+    model, data = mp.build(case.params, case.options.settings)
+    mp.set_state(model, data, case.x0, case.params, case.tau)
+    geoms = tuple(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"wheel{w}") for w in (1, 2))
+    f6, seen = np.zeros(6), set()
+    for _ in range(12_000):  # 1.2 s
+        mujoco.mj_step(model, data)
+        full = mp.wheel_forces(model, data, geoms)[:, 2]
+        fast = mp.wheel_normals(model, data, geoms, f6)
+        assert fast[0] == full[0] and fast[1] == full[1], (data.time, fast, full)
+        seen.add((full[0] > 0, full[1] > 0))
+    assert {(True, True), (False, True)} <= seen  # both down, and wheel 1 off the ground
+

@@ -106,6 +106,29 @@ def wheel_forces(model: mujoco.MjModel, data: mujoco.MjData, wheel_geoms: tuple[
     return out
 
 
+def wheel_normals(model: mujoco.MjModel, data: mujoco.MjData, wheel_geoms: tuple[int, int],
+                  f6: np.ndarray) -> tuple[float, float]:
+    """``wheel_forces(...)[:, 2]``, the vertical component of the ground's force on each wheel
+    [N], for the time-step loop: the same contacts, the same ``mj_contactForce`` and the same sum
+    (``frame.T @ f`` is written out for its third component), without the arrays built per
+    contact (about 4 us a step against 9 us). ``f6`` is scratch space of 6 doubles."""
+    n = [0.0, 0.0]
+    ncon = data.ncon
+    if ncon:
+        con = data.contact
+        geom1, geom2, frames = con.geom1, con.geom2, con.frame
+        for i in range(ncon):
+            g1, g2 = geom1[i], geom2[i]
+            for w in (0, 1):
+                g = wheel_geoms[w]
+                if g == g1 or g == g2:
+                    mujoco.mj_contactForce(model, data, i, f6)
+                    frame = frames[i]  # rows: normal, two tangents; column 2 their z components
+                    z = frame[2] * f6[0] + frame[5] * f6[1] + frame[8] * f6[2]
+                    n[w] += z if g2 == g else -z
+    return n[0], n[1]
+
+
 @dataclass
 class MujocoRun:
     """A MuJoCo run at the output samples, and the wheels' lift-offs at time-step resolution.
@@ -160,6 +183,7 @@ def simulate_mujoco(p: RobotParams, x0: np.ndarray, settings: IntegrationSetting
     off_since: list[float | None] = [None, None]  # start of the current unloaded spell
     up = [False, False]  # the current spell has reached the clearance: the wheel is off the ground
     radius = float(p.r_w)
+    f6 = np.zeros(6)
     prev = None
     steps = 0
     for k in range(n):
@@ -185,7 +209,7 @@ def simulate_mujoco(p: RobotParams, x0: np.ndarray, settings: IntegrationSetting
                 data.ctrl[:] = drive(time_now)
             mujoco.mj_step(model, data)  # contacts and geom positions: those of time_now
             steps += 1
-            normal = wheel_forces(model, data, geoms)[:, 2]
+            normal = wheel_normals(model, data, geoms, f6)
             for w in (0, 1):
                 if normal[w] > 0.0:
                     if up[w]:
