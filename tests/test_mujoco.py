@@ -459,3 +459,30 @@ def test_the_time_step_loops_normal_forces_are_wheel_forces_vertical_components(
         seen.add((full[0] > 0, full[1] > 0))
     assert {(True, True), (False, True)} <= seen  # both down, and wheel 1 off the ground
 
+
+def test_long_cases_started_ahead_in_the_background_are_the_serial_numbers() -> None:
+    """reproduce-paper's MuJoCo cases started at once on background workers (the lowest priority):
+    collected by run_scenario with the numbers, order and callbacks of a serial run; a study with
+    no long case has none started, and a set of studies without any starts no worker."""
+    _mujoco()
+    from twbr_cli.run.scenario import run_scenario, start_long_cases
+
+    scenario = parse_scenario(CROSS)
+    plain = parse_scenario(CROSS.split("  - {id: mj-soft")[0])  # MM and CM only
+    assert start_long_cases([plain]) == (None, [{}])
+    pool, started = start_long_cases([scenario, plain])
+    assert pool is not None
+    try:
+        assert sorted(started[0]) == [2, 3] and started[1] == {}
+        workers = list(pool._processes)
+        assert len(workers) == 2 and all(os.getpriority(os.PRIO_PROCESS, pid) == 19 for pid in workers)
+        calls: list[tuple[str, str]] = []
+        ahead = run_scenario(scenario, on_case=lambda r: calls.append(("end", r.case.id)),
+                             on_case_start=lambda c, i, n: calls.append(("start", c.id)), started=started[0])
+    finally:
+        pool.shutdown(wait=True)
+    assert calls == [(what, c.id) for c in scenario.cases for what in ("start", "end")]
+    serial = run_scenario(scenario)
+    for a, b in zip(serial.cases, ahead.cases):
+        assert a.case.id == b.case.id and np.array_equal(a.states, b.states, equal_nan=True)
+        assert a.energy == b.energy and a.checks == b.checks and a.contact == b.contact

@@ -121,17 +121,27 @@ def fork_available() -> bool:
     return "fork" in multiprocessing.get_all_start_methods()
 
 
-def _forked_worker(parent: int, watch: bool) -> None:
+#: The niceness of a background worker (:func:`forked_pool`'s ``background``): the lowest
+#: priority, so that it computes only on a CPU that nothing else of the command wants.
+BACKGROUND_NICE = 19
+
+
+def _forked_worker(parent: int, watch: bool, background: bool) -> None:
     gc.freeze()  # the inherited heap: the worker's collections skip it (no scans, no page copies)
     die_with_parent(parent, watch)
+    if background:
+        with contextlib.suppress(OSError, AttributeError):
+            os.nice(BACKGROUND_NICE)
 
 
-def forked_pool(workers: int, watch: bool = False) -> ProcessPoolExecutor:
+def forked_pool(workers: int, watch: bool = False, background: bool = False) -> ProcessPoolExecutor:
     """``workers`` processes forked from this one, each dying with it (:func:`die_with_parent`;
-    ``watch`` adds the watching thread even where prctl works). The caller checks
+    ``watch`` adds the watching thread even where prctl works). ``background``: the workers run
+    at the lowest priority (:data:`BACKGROUND_NICE`): work started ahead of when it is needed,
+    which takes only the CPU time the rest of the command leaves idle. The caller checks
     :func:`fork_available` first."""
     return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
-                               initializer=_forked_worker, initargs=(os.getpid(), watch))
+                               initializer=_forked_worker, initargs=(os.getpid(), watch, background))
 
 
 def kill_workers(pool: ProcessPoolExecutor) -> None:

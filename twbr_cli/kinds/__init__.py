@@ -29,8 +29,8 @@ def kind_of(case) -> CaseKind:
 
 def run_case(case: Case) -> CaseResult:
     """One case by its kind; a failed simulation is a failed result, not an exception."""
-    start = time.perf_counter()
+    start = time.process_time()
     try:
         return kind_of(case).run(case)
     except SimulationError as err:
-        return kind_of(case).failed(case, err, time.perf_counter() - start)
+        return kind_of(case).failed(case, err, time.process_time() - start)

@@ -372,11 +372,11 @@ class ClosedLoop(CaseKind):
 
     def run(self, case: Case) -> CaseResult:
         options = case.options
-        start = time.perf_counter()
+        start = time.process_time()
         traj = simulate_closed_loop(case.model, case.params, case.x0, case.controller, case.settings,
                                     label=case.id, integrator=options.plant_integrator,
                                     substeps=options.substeps)
-        seconds = time.perf_counter() - start
+        seconds = time.process_time() - start
         result = case_result(case, traj, seconds, traj.extra["tau1"], traj.extra["tau2"])
         result.metrics = closed_loop_metrics(traj, case.controller)
         result.checks.extend(case.checks.check(result.metrics))

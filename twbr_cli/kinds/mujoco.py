@@ -234,11 +234,11 @@ class Mujoco(CaseKind):
         except ImportError as err:
             raise InputError(f"case {case.id!r}: model: mujoco needs the mujoco package, which is not "
                              f"installed ({err}); install the extra: pip install 'twbr[mujoco]'") from None
-        start = time.perf_counter()
+        start = time.process_time()
         drive = case.options.drive
         run = mujoco_plant.simulate_mujoco(case.params, case.x0, case.settings, case.options.settings,
                                            case.tau, case.id, drive=drive.at if drive is not None else None)
-        return self._result(case, run, time.perf_counter() - start)
+        return self._result(case, run, time.process_time() - start)
 
     def failed(self, case: Case, err: SimulationError, seconds: float) -> CaseResult:
         """The samples MuJoCo kept before its state went non-finite (the start alone if none):

@@ -155,10 +155,10 @@ class OpenLoop(CaseKind):
         return Case(kind=self.name, tau=constant, checks=expect, options=drive, line=node.line, **common)
 
     def run(self, case: Case) -> CaseResult:
-        start = time.perf_counter()
+        start = time.process_time()
         traj = simulate_open_loop(case.model, case.params, case.x0, case.settings, tau=case.tau,
                                   label=case.id, drive=case.options)
-        seconds = time.perf_counter() - start
+        seconds = time.process_time() - start
         if case.options is None:  # constant torques: the contact forces of the scalars, as before
             result = case_result(case, traj, seconds, *case.tau)
         else:

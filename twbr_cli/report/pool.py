@@ -24,8 +24,9 @@ method (a fresh ``spawn`` worker would import matplotlib again, which costs more
 and a page's lone figure (the first figure is held, and the pool started only for a second).
 
 The workers: ``min(4, usable CPUs)`` (:func:`default_workers`), started on the second figure and
-kept for the command (a batch's: until the next batch), stopped when the :func:`figure_pool` block ends, however it ends (an
-exception, Ctrl-C: figures not yet started are cancelled, the ones drawing are waited for).
+kept for the command (a batch's: until the next batch), stopped when the :func:`figure_pool`
+block ends, however it ends (an exception, Ctrl-C: figures not yet started are cancelled, the
+ones drawing are waited for).
 They leave Ctrl-C to the parent and die with it (:func:`twbr_cli.process.die_with_parent`), so a
 killed ``twbr`` leaves none behind. Stopping them is not cut short by Ctrl-C, SIGTERM or SIGHUP
 (:func:`twbr_cli.process.deferred_interrupts`): a signal during it is delivered after it, or

@@ -87,13 +87,15 @@ def submit(case: Any) -> Future | None:
 
 
 def result(future: Future | None, case: Any) -> Any:
-    """The case's :class:`~twbr_cli.records.CaseResult`: the engine's (waiting for it), or computed
-    in process when there is no engine or its worker died."""
+    """The case's :class:`~twbr_cli.records.CaseResult`: the one ``future`` computes on a worker
+    (the engine's, or another pool's; waiting for it), or computed in process when there is no
+    future or its worker died."""
     from ..kinds import run_case
 
     if future is not None:
         try:
             return future.result()
         except BrokenProcessPool:
-            _active.clear()
+            if _active and getattr(_active[0], "_broken", False):  # it was the engine's worker
+                _active.clear()
     return run_case(case)

@@ -11,6 +11,7 @@ import contextlib
 import importlib.util
 import json
 from collections.abc import Callable, Iterator
+from concurrent.futures import Future
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
@@ -19,10 +20,10 @@ from ..analysis import ledger
 from ..config.scenario import load_scenario
 from ..errors import InputError, Interrupted, TwbrError
 from ..process import fork_available, forked_pool, stopped_at_end
-from ..records import Case, CaseResult, IndexEntry, ScenarioResult
+from ..records import Case, CaseResult, IndexEntry, Scenario, ScenarioResult
 from .files import check_replaceable, output_folder, strict_json, write_text
 from .index import check_index, entry_from_summary, write_index
-from .scenario import run_scenario_file
+from .scenario import run_scenario_file, start_long_cases
 
 #: Studies beyond the paper that reproduce-paper runs, each with the module it needs.
 BEYOND: dict[str, str] = {"crosscheck-mujoco.yaml": "mujoco"}
@@ -58,10 +59,10 @@ def reproduce_paper(scenarios_dir: Path | str, out: Path | str = "reports",
             else:
                 files.append(scenarios_dir / name)
     problems: list[str] = []
-    names = []
+    parsed = []
     for f in files:
         try:
-            names.append(load_scenario(f).name)
+            parsed.append(load_scenario(f))
         except InputError as err:
             problems.extend(err.problems)
     if problems:
@@ -69,24 +70,25 @@ def reproduce_paper(scenarios_dir: Path | str, out: Path | str = "reports",
     done: list[str] = []
     try:
         with output_folder(out):
-            for name in names:
-                check_replaceable(out / name)
+            for scenario in parsed:
+                check_replaceable(out / scenario.name)
             check_index(out, ledger=True)
-            return _run_all(files, out, done, say, on_study, on_case, on_case_start)
+            return _run_all(files, parsed, out, done, say, on_study, on_case, on_case_start)
     except (KeyboardInterrupt, Interrupted) as err:
         what = str(err) if isinstance(err, Interrupted) else "interrupted"
         written = f"studies written before: {', '.join(done)}" if done else "no study written"
         raise Interrupted(f"{what}; {written}; {out / 'index.html'} and ledger.json not updated") from None
 
 
-def _run_all(files: list[Path], out: Path, done: list[str], say: Callable[[str], None],
-             on_study: Callable[[ScenarioResult], None] | None,
+def _run_all(files: list[Path], parsed: list[Scenario], out: Path, done: list[str],
+             say: Callable[[str], None], on_study: Callable[[ScenarioResult], None] | None,
              on_case: Callable[[CaseResult], None] | None,
              on_case_start: Callable[[Case, int, int], None] | None) -> bool:
     entries: list[IndexEntry] = []
     records: dict[str, dict[str, Any]] = {}
-    with _derivation_checked() as derivation_record:
-        _run_studies(files, out, done, say, on_study, on_case, on_case_start, entries, records)
+    with _derivation_checked() as derivation_record, _long_cases_ahead(parsed) as started:
+        _run_studies(files, parsed, started, out, done, say, on_study, on_case, on_case_start,
+                     entries, records)
         derived = derivation_record()
     if derived is not None:
         records[ledger.DERIVE] = derived
@@ -120,22 +122,38 @@ def _derivation_checked() -> Iterator[Callable[[], dict[str, Any] | None]]:
         yield record
 
 
-def _run_studies(files: list[Path], out: Path, done: list[str], say: Callable[[str], None],
+@contextlib.contextmanager
+def _long_cases_ahead(parsed: list[Scenario]) -> Iterator[list[dict[int, Future]]]:
+    """Every study's long cases (the MuJoCo cross-check's) started at once in the background
+    (:func:`~twbr_cli.run.scenario.start_long_cases`): they compute on the CPU the paper's
+    studies leave idle (waiting for a kernel, between figures) instead of after them. Yields
+    each study's started cases; the workers are killed if the block ends by an exception."""
+    pool, started = start_long_cases(parsed)
+    if pool is None:
+        yield started
+        return
+    with stopped_at_end(pool):
+        yield started
+
+
+def _run_studies(files: list[Path], parsed: list[Scenario], started: list[dict[int, Future]], out: Path,
+                 done: list[str], say: Callable[[str], None],
                  on_study: Callable[[ScenarioResult], None] | None,
                  on_case: Callable[[CaseResult], None] | None,
                  on_case_start: Callable[[Case, int, int], None] | None,
                  entries: list[IndexEntry], records: dict[str, dict[str, Any]]) -> None:
     """Each study in turn, written to ``out``: its index entry and ledger record appended."""
-    for f in files:
+    for f, scenario, ahead in zip(files, parsed, started):
         try:
-            res = run_scenario_file(f, out, on_case=on_case, on_case_start=on_case_start)
+            res = run_scenario_file(f, out, on_case=on_case, on_case_start=on_case_start,
+                                    scenario=scenario, started=ahead)
             if on_study is not None:
                 on_study(res)
         except Interrupted:
             raise  # said once, for the whole command, by the caller
         except TwbrError as err:
             say(f"error: {err}")
-            name = load_scenario(f).name
+            name = scenario.name
             entries.append(IndexEntry(name=name, title=name, href="", passed=False, error=str(err)))
             continue
         name = res.scenario.name

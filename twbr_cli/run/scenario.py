@@ -13,9 +13,11 @@ and that ``DIR`` can be written, and turning an interruption (Ctrl-C, SIGTERM, S
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -63,7 +65,7 @@ def case_workers(scenario: Scenario, workers: int | None = None) -> int:
 
 def run_scenario(scenario: Scenario, on_case: Callable[[CaseResult], None] | None = None,
                  on_case_start: Callable[[Case, int, int], None] | None = None,
-                 workers: int | None = 1) -> ScenarioResult:
+                 workers: int | None = 1, started: Mapping[int, Future] | None = None) -> ScenarioResult:
     """Run every case (no files written).
 
     A case whose simulation fails (the integrator, or a non-finite state) is kept as a failed
@@ -78,23 +80,49 @@ def run_scenario(scenario: Scenario, on_case: Callable[[CaseResult], None] | Non
     :func:`~twbr_cli.run.engine.case_engine` (the CLI's) the others run on the engine's worker
     instead. The results are the same numbers either way (each case is computed alone). On
     Ctrl-C or an error the workers are killed before the exception goes on.
+
+    ``started``: cases already started elsewhere, by index (:func:`start_long_cases`: the
+    futures of their results); they are collected, not run again.
     """
     cases, total = scenario.cases, len(scenario.cases)
-    n = case_workers(scenario, workers) if workers != 1 else 0
+    started = dict(started or {})
+    rest = dataclasses.replace(scenario, cases=tuple(c for i, c in enumerate(cases) if i not in started))
+    n = case_workers(rest, workers) if workers != 1 else 0
     results = []
     workers_block = stopped_at_end(forked_pool(n)) if n else contextlib.nullcontext(None)
     with workers_block as pool:  # killed if a case, a callback or Ctrl-C ends the block
-        futures = ({i: pool.submit(run_case, c) for i, c in enumerate(cases) if kind_of(c).runs_long}
-                   if pool is not None else {})
+        futures = ({i: pool.submit(run_case, c) for i, c in enumerate(cases)
+                    if kind_of(c).runs_long and i not in started} if pool is not None else {})
+        futures.update(started)
         on_engine = {i: engine.submit(c) for i, c in enumerate(cases) if i not in futures}
         for index, case in enumerate(cases):
             if on_case_start is not None:
                 on_case_start(case, index, total)
-            result = futures[index].result() if index in futures else engine.result(on_engine[index], case)
+            result = engine.result(futures[index] if index in futures else on_engine[index], case)
             results.append(result)
             if on_case is not None:
                 on_case(result)
     return ScenarioResult(scenario=scenario, cases=results)
+
+
+def start_long_cases(scenarios: Sequence[Scenario]
+                     ) -> tuple[ProcessPoolExecutor | None, list[dict[int, Future]]]:
+    """Start every long case of ``scenarios`` (:attr:`~twbr_cli.kinds.base.CaseKind.runs_long`:
+    MuJoCo's) at once, in the background: on forked workers at the lowest priority
+    (:func:`~twbr_cli.process.forked_pool` ``background``), so that they compute while the
+    studies before theirs run and draw, on whatever CPU those leave idle, and take no time from
+    them. Returns the pool (None when nothing started: no long case, no ``fork``, a single CPU,
+    ``TWBR_SERIAL_CASES=1``) and, per scenario, the ``started`` futures of :func:`run_scenario`.
+    The caller stops the pool (:func:`~twbr_cli.process.stopped_at_end`)."""
+    long = [(si, ci, c) for si, s in enumerate(scenarios) for ci, c in enumerate(s.cases)
+            if kind_of(c).runs_long]
+    started: list[dict[int, Future]] = [{} for _ in scenarios]
+    if not long or os.environ.get(SERIAL_CASES_ENV, "") == "1" or not fork_available() or usable_cpus() < 2:
+        return None, started
+    pool = forked_pool(min(usable_cpus(), len(long)), background=True)
+    for si, ci, case in long:
+        started[si][ci] = pool.submit(run_case, case)
+    return pool, started
 
 
 def csv_header(result: CaseResult) -> tuple[str, ...]:
@@ -219,7 +247,9 @@ def write_outputs(result: ScenarioResult, out: Path | str) -> Path:
 
 def run_scenario_file(path: Path | str, out: Path | str = "reports",
                       on_case: Callable[[CaseResult], None] | None = None,
-                      on_case_start: Callable[[Case, int, int], None] | None = None) -> ScenarioResult:
+                      on_case_start: Callable[[Case, int, int], None] | None = None,
+                      scenario: Scenario | None = None,
+                      started: Mapping[int, Future] | None = None) -> ScenarioResult:
     """``twbr run``: load (InputError, exit 2, nothing written), run, write the report.
 
     Returns the result; ``result.passed`` is False when a declared check failed or a case's
@@ -228,15 +258,18 @@ def run_scenario_file(path: Path | str, out: Path | str = "reports",
     must be absent or twbr's and ``out`` writable (else :class:`InputError`, nothing written);
     a KeyboardInterrupt (Ctrl-C, or SIGTERM/SIGHUP as the CLI maps them) becomes
     :class:`Interrupted` saying what was kept.
+
+    ``scenario``: the file as already loaded (``reproduce-paper`` checks every file first);
+    ``started``: its cases already started (:func:`run_scenario`).
     """
     start = time.perf_counter()
-    scenario = load_scenario(path)
+    scenario = load_scenario(path) if scenario is None else scenario
     final = Path(out) / scenario.name
     w: FolderWrite | None = None
     try:
         check_index(out)
         with report_folder(final, kind="study") as w:
-            result = run_scenario(scenario, on_case, on_case_start, workers=None)
+            result = run_scenario(scenario, on_case, on_case_start, workers=None, started=started)
             result.seconds["simulate"] = sum(c.seconds for c in result.cases)
             _write_report(result, w.path)
         result.out_dir = final
