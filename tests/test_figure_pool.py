@@ -172,3 +172,10 @@ def test_a_signal_while_the_workers_stop_after_an_error_leaves_the_error(monkeyp
         pool.submit(_small_figure(), 50), pool.submit(_small_figure(), 50)
         raise ValueError("the block's own")
     assert seen == ["signalled", "stopped"]
+
+
+def test_closed_loop_pages_draw_every_figure_once() -> None:
+    """The closed-loop page's costliest-first order names each of its figures exactly once."""
+    from twbr_cli.report.figures_closed import DRAW_ORDER, FIGURES
+
+    assert sorted(DRAW_ORDER) == sorted(FIGURES)

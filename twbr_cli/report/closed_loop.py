@@ -29,7 +29,7 @@ from ..dynamics.state import STATE_LABELS, STATE_UNITS, Idx
 from ..sim.metrics import GAMMA_TOL, TRACKING_FROM
 from .common import contact_sentence, generated, render_page, stylesheet, versions
 from .figures import collect, draw
-from .figures_closed import CHATTER_ZOOM_S, FIGURES, RESIDUAL_FLOOR, styles
+from .figures_closed import CHATTER_ZOOM_S, DRAW_ORDER, FIGURES, RESIDUAL_FLOOR, styles
 from .lqr import lqr_context, lqr_rows
 from .player import player_html
 
@@ -154,7 +154,7 @@ def render_closed_loop(
     smc = "sliding_mode" in laws
     # a study without a sliding-mode case has no sliding variables to draw
     # all submitted, then collected: built and drawn on the figure pool's workers (report.pool)
-    drawn = collect({key: draw(lambda make=make: make(cases), fig_format) for key, make in FIGURES.items()
+    drawn = collect({key: draw(lambda make=FIGURES[key]: make(cases), fig_format) for key in DRAW_ORDER
                      if key != "sliding" or smc})
     s = result.scenario
     base = s.params

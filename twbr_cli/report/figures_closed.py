@@ -246,3 +246,7 @@ FIGURES = {
     "torques": fig_torques, "sliding": fig_sliding, "work": fig_work_energy,
     "contact": figures.contact_figure,
 }
+#: The order the page submits them to the figure workers: the costliest first (measured on
+#: paper-closed-loop with benchmarks/bench_figures.py: sliding 0.5-0.7 s, contact, torques and
+#: fig10 0.3-0.5 s, the others 0.1-0.3 s), so that the last to start is a short one.
+DRAW_ORDER = ("sliding", "contact", "torques", "fig10", "work", "fig8", "fig7", "fig9")
