@@ -27,6 +27,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -475,6 +476,10 @@ def test_long_cases_started_ahead_in_the_background_are_the_serial_numbers() -> 
     try:
         assert sorted(started[0]) == [2, 3] and started[1] == {}
         workers = list(pool._processes)
+        deadline = time.monotonic() + 30.0  # each worker lowers its priority as it starts
+        while (not all(os.getpriority(os.PRIO_PROCESS, pid) == 19 for pid in workers)
+               and time.monotonic() < deadline):
+            time.sleep(0.01)
         assert len(workers) == 2 and all(os.getpriority(os.PRIO_PROCESS, pid) == 19 for pid in workers)
         calls: list[tuple[str, str]] = []
         ahead = run_scenario(scenario, on_case=lambda r: calls.append(("end", r.case.id)),
