@@ -154,3 +154,26 @@ def test_twbr_run_runs_its_cases_on_the_engine_and_never_loads_numba(tmp_path: P
             assert (tmp_path / d / "paper-open-loop" / f"trajectory-{case}.csv").is_file()
     assert ((tmp_path / "a" / "paper-open-loop" / "trajectory-MM.csv").read_bytes()
             == (tmp_path / "b" / "paper-open-loop" / "trajectory-MM.csv").read_bytes())
+
+
+@needs_fork
+def test_a_failed_simulation_on_the_engine_is_the_in_process_failure(tmp_path: Path) -> None:
+    """``twbr run`` as a user runs it (its own process, so the engine is used): a case whose
+    simulation fails comes back as the failed result it is in process: exit 3, the same summary
+    and the same CSVs as with ``TWBR_SERIAL_CASES=1``."""
+    from test_failures import SCENARIO
+
+    path = tmp_path / "mixed.yaml"
+    path.write_text(SCENARIO, encoding="utf-8")
+    env = {k: v for k, v in os.environ.items() if k not in (engine.SERIAL_CASES_ENV, "TWBR_SERIAL_FIGURES")}
+    for folder, extra in (("a", {}), ("b", {engine.SERIAL_CASES_ENV: "1"})):
+        done = subprocess.run([sys.executable, "-m", "twbr_cli", "run", str(path), "--out", str(tmp_path / folder),
+                               "-q"], capture_output=True, text=True, env={**env, **extra}, timeout=300)
+        assert done.returncode == 3, done.stderr
+    a, b = (json.loads((tmp_path / d / "mixed" / "summary.json").read_text()) for d in "ab")
+    assert a["simulation_failed"] and a["cases"]["diverges"]["failure"] == b["cases"]["diverges"]["failure"]
+    for case in a["cases"]:
+        for key in ("status", "energy", "final_state", "checks", "samples", "metrics"):
+            assert a["cases"][case].get(key) == b["cases"][case].get(key), (case, key)
+        assert ((tmp_path / "a" / "mixed" / f"trajectory-{case}.csv").read_bytes()
+                == (tmp_path / "b" / "mixed" / f"trajectory-{case}.csv").read_bytes())
