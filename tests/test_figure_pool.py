@@ -179,3 +179,15 @@ def test_closed_loop_pages_draw_every_figure_once() -> None:
     from twbr_cli.report.figures_closed import DRAW_ORDER, FIGURES
 
     assert sorted(DRAW_ORDER) == sorted(FIGURES)
+
+
+@needs_fork
+def test_an_interrupted_page_leaves_no_figure_worker_behind() -> None:
+    """Ctrl-C while a page's workers build and draw its figures: the block ends with the
+    interruption, and every worker of the batch is gone with it."""
+    with pytest.raises(KeyboardInterrupt), pool.figure_pool(workers=2):
+        pending = [figures.draw(_small_made) for _ in range(4)]
+        pool._active.dispatch()
+        assert multiprocessing.active_children(), "the batch's workers run"
+        raise KeyboardInterrupt
+    assert pending and pool._active is None and multiprocessing.active_children() == []
