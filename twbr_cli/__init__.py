@@ -17,7 +17,7 @@ top (``tests/test_layout.py`` holds this):
 ``report``     presentation: pages, figures, one jinja environment
 ``kinds``      kinds of case (open loop, closed loop, MuJoCo), one module each, one registry
 ``config``     scenario and sweep files
-``run``        the only writers: run, reproduce-paper, sweep, export mjcf
+``run``        the only writers: run, reproduce-paper, sweep, export mjcf; the case engine
 ``api``        the Python API: load_scenario, run_scenario (arrays, summary, figures)
 ``cli``        the ``twbr`` command; all console output
 =============  ================================================================
