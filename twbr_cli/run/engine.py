@@ -40,6 +40,8 @@ from ..process import fork_available, forked_pool, stopped_at_end, usable_cpus
 SERIAL_CASES_ENV = "TWBR_SERIAL_CASES"
 
 _active: list[ProcessPoolExecutor] = []
+#: The futures :func:`submit` gave out and :func:`result` has not collected yet.
+_ours: set[Future] = set()
 
 
 def wanted() -> bool:
@@ -70,6 +72,7 @@ def case_engine() -> Iterator[None]:
             yield
         finally:
             _active.clear()
+            _ours.clear()
 
 
 def submit(case: Any) -> Future | None:
@@ -80,10 +83,12 @@ def submit(case: Any) -> Future | None:
     from ..kinds import run_case
 
     try:
-        return _active[0].submit(run_case, case)
+        future = _active[0].submit(run_case, case)
     except BrokenProcessPool:  # the worker died before: the cases run in process from now on
         _active.clear()
         return None
+    _ours.add(future)
+    return future
 
 
 def result(future: Future | None, case: Any) -> Any:
@@ -96,6 +101,8 @@ def result(future: Future | None, case: Any) -> Any:
         try:
             return future.result()
         except BrokenProcessPool:
-            if _active and getattr(_active[0], "_broken", False):  # it was the engine's worker
+            if future in _ours:  # the engine's worker died: no more cases go to it
                 _active.clear()
+        finally:
+            _ours.discard(future)
     return run_case(case)
