@@ -121,6 +121,33 @@ def test_a_forked_pools_workers_leave_ctrl_c_to_us_and_skip_the_inherited_heap()
     assert len(pids) == 2 and not any(Path(f"/proc/{pid}").exists() for pid in pids)
 
 
+@pytest.mark.skipif(not __import__("twbr_cli.process").process.fork_available(), reason="no fork here")
+def test_a_pool_forks_its_workers_at_once_with_the_interrupts_held(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A Ctrl-C reaching a child between its fork and its initializer was printed there as
+    "Exception ignored": forked_pool forks every worker when it is made, inside
+    deferred_interrupts, so the child's SIGINT handler is the holding one, not Python's."""
+    import signal
+    from concurrent.futures import ProcessPoolExecutor
+
+    from twbr_cli.process import forked_pool, kill_workers
+
+    seen = []
+    real = ProcessPoolExecutor.submit
+
+    def submit(self, fn, *args, **kwargs):
+        seen.append(signal.getsignal(signal.SIGINT))
+        return real(self, fn, *args, **kwargs)
+
+    monkeypatch.setattr(ProcessPoolExecutor, "submit", submit)
+    pool = forked_pool(2)
+    try:
+        assert len(pool._processes) == 2, "forked when made, before any task of the caller's"
+        assert seen and seen[0] is not signal.default_int_handler and callable(seen[0])
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored after
+    finally:
+        kill_workers(pool)
+
+
 INTERRUPT_IN = """
 import sys
 class Interrupt:  # a Ctrl-C at the moment {module} is imported

@@ -633,3 +633,6 @@ def main() -> None:
             # Ctrl-C before a command started (typer makes it exit 130 without a word)
             _say("interrupted: nothing was written", prefix="")
         exit_promptly(stop.code)
+    except KeyboardInterrupt:  # Ctrl-C while typer builds the command line, before click runs it
+        _say("interrupted: nothing was written", prefix="")
+        exit_promptly(EXIT_INTERRUPTED)

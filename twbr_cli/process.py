@@ -134,14 +134,28 @@ def _forked_worker(parent: int, watch: bool, background: bool) -> None:
             os.nice(BACKGROUND_NICE)
 
 
+def _started() -> None:
+    """A pool's first task: submitting it forks every worker (a fork pool starts them all then)."""
+
+
 def forked_pool(workers: int, watch: bool = False, background: bool = False) -> ProcessPoolExecutor:
-    """``workers`` processes forked from this one, each dying with it (:func:`die_with_parent`;
+    """``workers`` processes forked from this one, now, each dying with it (:func:`die_with_parent`;
     ``watch`` adds the watching thread even where prctl works). ``background``: the workers run
     at the lowest priority (:data:`BACKGROUND_NICE`): work started ahead of when it is needed,
     which takes only the CPU time the rest of the command leaves idle. The caller checks
-    :func:`fork_available` first."""
-    return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
+    :func:`fork_available` first.
+
+    The workers are forked with the interrupt signals held (:func:`deferred_interrupts`): a
+    Ctrl-C at the terminal reaches every process of the group, and one landing in a child
+    between its fork and its initializer (which ignores it) was printed there as "Exception
+    ignored in: <function _after_fork ...>" (seen in 2 of 50 Ctrl-Cs at 0.04-0.29 s of a run).
+    Held, the child's copy of the holding handler just records it, and this process gets its
+    own after the fork."""
+    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
                                initializer=_forked_worker, initargs=(os.getpid(), watch, background))
+    with deferred_interrupts():
+        pool.submit(_started)
+    return pool
 
 
 def kill_workers(pool: ProcessPoolExecutor) -> None:

@@ -175,7 +175,7 @@ class _Pool:
         try:
             executor = forked_pool(min(self.workers, len(batch)))
             self.batches.append(executor)
-            for i, d in enumerate(batch):  # the first submit forks every worker (a fork pool)
+            for i, d in enumerate(batch):  # (forked_pool forked the workers with _BATCH set)
                 d._future = executor.submit(_draw_made, i)
         finally:
             _BATCH = []

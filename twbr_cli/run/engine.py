@@ -66,7 +66,7 @@ def case_engine() -> Iterator[None]:
         yield
         return
     with stopped_at_end(forked_pool(1)) as pool:
-        pool.submit(_warm_up)  # forks the worker now (a fork pool starts its processes on submit)
+        pool.submit(_warm_up)  # (forked_pool forked the worker already: it warms up from now)
         _active.append(pool)
         try:
             yield
