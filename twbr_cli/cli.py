@@ -40,7 +40,7 @@ from .errors import (
     EXIT_SIMULATION_FAILED,
     TwbrError,
 )
-from .process import exit_promptly
+from .process import deferred_interrupts, exit_promptly
 from .schema.limits import forced
 
 #: What an interrupted command kept, said on Ctrl-C (each command sets it before it starts work).
@@ -56,8 +56,42 @@ _CLICK_OWN = (typer.Exit, typer.Abort, TyperException, click.exceptions.Exit, cl
               click.exceptions.Abort)
 
 
+#: The hold :func:`main` puts on Ctrl-C, SIGTERM and SIGHUP until a command starts (empty once
+#: released): typer builds the command line and converts its arguments partly in C (pydantic-core),
+#: and a signal that lands while C runs a Python callback is printed as "Exception ignored" and
+#: lost, the command then running to its end (about 1 in 50 Ctrl-Cs at 0.19-0.24 s of a run).
+_HOLD: list[Any] = []
+
+
+def _hold_interrupts() -> None:
+    hold = deferred_interrupts()
+    hold.__enter__()
+    _HOLD.append(hold)
+
+
+def _release_interrupts() -> None:
+    """End :func:`main`'s hold: a signal that came during it is delivered now (a Ctrl-C raises
+    ``KeyboardInterrupt`` here, which the command's one error path turns into its line)."""
+    while _HOLD:
+        _HOLD.pop().__exit__(None, None, None)
+
+
 class _OneErrorPath(TyperGroup):
     """Every command runs inside :meth:`invoke`: whatever it raises ends in one line and a code."""
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> Any:
+        """The command, which releases :func:`main`'s hold on the interrupts as it starts (its
+        arguments converted; a group's, as it starts resolving its own command)."""
+        cmd = super().get_command(ctx, cmd_name)
+        if cmd is not None and not getattr(cmd, "_twbr_releases", False):
+            invoke = cmd.invoke
+
+            def released(sub_ctx: click.Context) -> Any:
+                _release_interrupts()
+                return invoke(sub_ctx)
+
+            cmd.invoke, cmd._twbr_releases = released, True
+        return cmd
 
     def invoke(self, ctx: click.Context) -> Any:
         _KEPT.clear()
@@ -626,8 +660,12 @@ def main() -> None:
     """Console-script entry point (and ``python -m twbr_cli``): the app, then the process ends
     at once with its status (:func:`twbr_cli.process.exit_promptly`)."""
     handle_signals()
+    _hold_interrupts()  # released as the command starts (_OneErrorPath.get_command)
     try:
-        app()
+        try:
+            app()
+        finally:
+            _release_interrupts()  # no command started (--help, a usage error): delivered here
     except SystemExit as stop:  # typer's standalone app always ends by SystemExit
         if stop.code == EXIT_INTERRUPTED and not _SPOKE[0]:
             # Ctrl-C before a command started (typer makes it exit 130 without a word)
