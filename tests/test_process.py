@@ -179,6 +179,32 @@ def test_a_ctrl_c_before_the_command_starts_is_one_line(moment: str) -> None:
     assert (proc.returncode, proc.stderr, proc.stdout) == (130, "interrupted: nothing was written\n", "")
 
 
+SIGNAL_WHILE_TYPER_BUILDS = """
+import os, signal, sys
+import typer.main
+real = typer.main.get_command
+def get_command(app):  # a real SIGINT while typer builds the command line
+    os.kill(os.getpid(), signal.SIGINT)
+    sum(range(100_000))  # bytecode: a KeyboardInterrupt raised now would end the build here
+    print("built", file=sys.stderr)
+    return real(app)
+typer.main.get_command = get_command
+sys.argv = ["twbr", "scenarios"]
+from twbr_cli.__main__ import main
+main()
+"""
+
+
+def test_a_signal_while_typer_builds_the_command_line_waits_for_the_command() -> None:
+    """Part of typer's building and converting runs in C (pydantic-core), where a Ctrl-C that
+    lands in a Python callback is printed as "Exception ignored" and lost. The CLI holds the
+    signals until the command starts: the build finishes, then the command ends at once with the
+    one line, exit 130, before it does anything (``twbr scenarios`` would list the scenarios)."""
+    proc = subprocess.run([sys.executable, "-c", SIGNAL_WHILE_TYPER_BUILDS], capture_output=True, text=True,
+                          timeout=60, env=ENV)
+    assert (proc.returncode, proc.stderr, proc.stdout) == (130, "built\ninterrupted: nothing was written\n", "")
+
+
 HELD = """
 import os, signal, sys, threading, time
 from twbr_cli.sim.jit import compiling
