@@ -13,7 +13,7 @@ same (each case is computed alone, by :func:`twbr_cli.kinds.run_case`, in a copy
 process). The worker lives for the block: a second study of ``reproduce-paper`` finds it warm.
 
 No engine (the cases run in process, as before): outside the block (library use, the API,
-tests), with ``TWBR_SERIAL_CASES=1`` (:data:`~twbr_cli.run.scenario.SERIAL_CASES_ENV`), where
+tests), with ``TWBR_SERIAL_CASES=1`` (:data:`SERIAL_CASES_ENV`), where
 ``fork`` is not a start method, on a single CPU (nothing to overlap), or when numba is already
 loaded here. A worker that dies (killed, out of memory) is not fatal: the case it was given, and
 every later one, runs in process (:func:`result`). Like every twbr worker it leaves Ctrl-C to
@@ -44,10 +44,15 @@ _active: list[ProcessPoolExecutor] = []
 _ours: set[Future] = set()
 
 
+def cases_may_fork() -> bool:
+    """Whether a command's cases may run on forked workers at all (the engine, the long-case
+    workers): ``fork`` is a start method and ``TWBR_SERIAL_CASES=1`` is not set."""
+    return os.environ.get(SERIAL_CASES_ENV, "") != "1" and fork_available()
+
+
 def wanted() -> bool:
     """Whether :func:`case_engine` starts a worker here (module docstring: when it does not)."""
-    return (os.environ.get(SERIAL_CASES_ENV, "") != "1" and fork_available() and usable_cpus() >= 2
-            and "numba" not in sys.modules)
+    return cases_may_fork() and usable_cpus() >= 2 and "numba" not in sys.modules
 
 
 def _warm_up() -> None:

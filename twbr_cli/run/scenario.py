@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import os
 import time
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
@@ -29,13 +28,12 @@ from ..dynamics.state import STATE_LABELS
 from ..errors import Interrupted
 from ..kinds import DEFAULT_KIND, KINDS, kind_of, run_case
 from ..kinds.base import CSV_COLUMNS
-from ..process import fork_available, forked_pool, stopped_at_end, usable_cpus
+from ..process import forked_pool, stopped_at_end, usable_cpus
 from ..records import Case, CaseResult, Scenario, ScenarioResult
 from ..report.common import versions
 from ..sim.settings import IntegrationSettings
 from ..sim.wheels import WHEEL_COLUMNS
 from . import engine
-from .engine import SERIAL_CASES_ENV
 from .files import FolderWrite, json_safe, report_folder, strict_json, written_meanwhile
 from .index import check_index, write_index
 
@@ -57,7 +55,7 @@ def case_workers(scenario: Scenario, workers: int | None = None) -> int:
     process may use), at most one per long case; 0 when fewer than two would run, when
     ``fork`` is not a start method, or with ``TWBR_SERIAL_CASES=1``."""
     long = sum(kind_of(c).runs_long for c in scenario.cases)
-    if os.environ.get(SERIAL_CASES_ENV, "") == "1" or not fork_available():
+    if not engine.cases_may_fork():
         return 0
     n = min(usable_cpus() if workers is None else workers, long)
     return n if n >= 2 else 0
@@ -117,7 +115,7 @@ def start_long_cases(scenarios: Sequence[Scenario]
     long = [(si, ci, c) for si, s in enumerate(scenarios) for ci, c in enumerate(s.cases)
             if kind_of(c).runs_long]
     started: list[dict[int, Future]] = [{} for _ in scenarios]
-    if not long or os.environ.get(SERIAL_CASES_ENV, "") == "1" or not fork_available() or usable_cpus() < 2:
+    if not long or not engine.cases_may_fork() or usable_cpus() < 2:
         return None, started
     pool = forked_pool(min(usable_cpus(), len(long)), background=True)
     for si, ci, case in long:
