@@ -85,6 +85,7 @@ def test_png_bytes_draws_once_what_savefig_draws():
     engine, line = fig.get_layout_engine(), fig.axes[0].lines[0]
     once = raster.png_bytes(fig, figures.PNG_DPI, reduce=False)
     assert np.array_equal(_pixels(once), _pixels(buf.getvalue()))
+    assert Image.open(io.BytesIO(once)).mode == "RGB"  # a report figure is opaque: no alpha written
     # the figure is left as it was (dpi, layout engine, full data)
     assert fig.dpi == 100 and fig.get_layout_engine() is engine and len(line.get_xdata()) == 30_001
     raster.png_bytes(fig, figures.PNG_DPI)
@@ -127,3 +128,22 @@ def test_dashed_and_marked_lines_are_not_reduced():
         assert len(dashed.get_xdata()) == len(marked.get_xdata()) == 20_001
         assert len(solid.get_xdata()) < 20_001 * raster.WORTH_IT
     assert len(solid.get_xdata()) == 20_001
+
+
+@pytest.mark.parametrize("alpha", [255, 128])
+def test_encode_png_is_a_png_of_exactly_the_pixels(alpha):
+    """The writer's PNG, read back by Pillow: the same pixels, RGB for an opaque image (its
+    alpha was all 255) and RGBA otherwise, the dpi in its pHYs chunk."""
+    rng = np.random.default_rng(5)
+    rgba = rng.integers(0, 256, size=(37, 53, 4), dtype=np.uint8)
+    rgba[..., 3] = 255
+    rgba[:5, :7, 3] = alpha
+    image = Image.open(io.BytesIO(raster.encode_png(rgba, dpi=110)))
+    image.load()  # decoding checks every chunk's CRC and the zlib stream
+    assert image.size == (53, 37) and image.mode == ("RGB" if alpha == 255 else "RGBA")
+    back = np.asarray(image)
+    assert np.array_equal(back, rgba[..., :3] if alpha == 255 else rgba)
+    assert image.info["dpi"] == pytest.approx((110, 110), abs=0.01)
+    with pytest.raises(ValueError, match="uint8"):
+        raster.encode_png(rgba.astype(float))
+

@@ -27,11 +27,19 @@ time. Agg already simplifies long paths in C++, and most of a report figure's ti
 matplotlib's layout and text (ticks, tick labels, mathtext; about half in the constrained layout),
 which neither change touches. The reduction pays on long lines: four lines of 10^6 samples
 drew in 1.64 s against savefig's 1.93 s (the reduction itself about 0.1 s per 10^6 samples).
+
+The PNG itself is written here (:func:`encode_png`), not by Pillow as ``savefig`` does: Pillow
+picks a PNG filter row by row and compresses at zlib level 6, 56 ms a figure on the shipped
+pages, which is more than the PNG needs. A report figure is mostly flat colour: rows left
+unfiltered, at zlib level :data:`ZLIB_LEVEL`, drop the alpha channel of an opaque figure and
+take 10 ms, and the file is 10 % smaller (the 28 figures of ``reproduce-paper``: 1.57 against
+0.27 CPU s, 3.85 against 3.46 MB). The pixels are the Agg canvas's, exactly.
 """
 
 from __future__ import annotations
 
-import io
+import struct
+import zlib
 from collections.abc import Iterator
 from contextlib import contextmanager
 
@@ -51,6 +59,9 @@ from matplotlib.lines import Line2D
 SUBCOLUMNS = 4
 #: A line is reduced only when the reduction keeps less than this fraction of its samples.
 WORTH_IT = 0.5
+#: zlib level of :func:`encode_png`: on the shipped pages' figures (unfiltered rows) levels 1, 3,
+#: 6 took 0.23, 0.27, 0.65 CPU s for 3.61, 3.46, 3.25 MB; 3 is nearly 1's time at 6's size.
+ZLIB_LEVEL = 3
 _SOLID = ("-", "solid")
 _NO_MARKER = (None, "None", "none", "", " ")
 
@@ -136,9 +147,42 @@ def reduced_lines(fig: Figure) -> Iterator[int]:
             line.set_data(x0, y0)
 
 
+def _chunk(kind: bytes, data: bytes) -> bytes:
+    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(data, zlib.crc32(kind)))
+
+
+def encode_png(rgba: np.ndarray, dpi: float | None = None) -> bytes:
+    """An 8-bit RGBA image (rows top to bottom, shape (height, width, 4)) as PNG: RGB when every
+    pixel is opaque, RGBA otherwise; rows unfiltered (PNG filter type 0), zlib at
+    :data:`ZLIB_LEVEL`; ``dpi`` [dots per inch] recorded in a pHYs chunk (pixels per metre)."""
+    rgba = np.asarray(rgba)
+    if rgba.dtype != np.uint8 or rgba.ndim != 3 or rgba.shape[2] != 4:
+        raise ValueError(f"encode_png wants an (height, width, 4) uint8 array, not {rgba.dtype} {rgba.shape}")
+    height, width = rgba.shape[:2]
+    opaque = bool(np.all(rgba[..., 3] == 255))
+    pixels = rgba[..., :3] if opaque else rgba
+    rows = np.empty((height, 1 + width * pixels.shape[2]), dtype=np.uint8)
+    rows[:, 0] = 0  # filter type 0 (none) for every row
+    rows[:, 1:] = pixels.reshape(height, -1)
+    header = struct.pack(">IIBBBBB", width, height, 8, 2 if opaque else 6, 0, 0, 0)
+    parts = [b"\x89PNG\r\n\x1a\n", _chunk(b"IHDR", header)]
+    if dpi is not None:
+        per_metre = round(dpi / 0.0254)
+        parts.append(_chunk(b"pHYs", struct.pack(">IIB", per_metre, per_metre, 1)))
+    parts += [_chunk(b"IDAT", zlib.compress(rows.tobytes(), ZLIB_LEVEL)), _chunk(b"IEND", b"")]
+    return b"".join(parts)
+
+
+def _drawn_png(fig: Figure, dpi: float) -> bytes:
+    """What ``fig.savefig(format="png", dpi=dpi)`` draws (on the Agg canvas ``fig`` has, at
+    ``fig.dpi == dpi``, no layout engine left to run), written by :func:`encode_png`."""
+    fig.canvas.draw()
+    return encode_png(np.asarray(fig.canvas.buffer_rgba()), dpi)
+
+
 def png_bytes(fig: Figure, dpi: float, reduce: bool = True) -> bytes:
     """``fig`` as PNG at ``dpi``: laid out once at that dpi, drawn once, dense lines reduced
-    (:func:`reduced_lines`) unless ``reduce`` is false. ``fig`` is left as it was (its dpi,
+    (:func:`reduced_lines`) unless ``reduce`` is false, written by :func:`encode_png`. ``fig`` is left as it was (its dpi,
     canvas, layout engine and line data)."""
     engine, canvas, fig_dpi = fig.get_layout_engine(), fig.canvas, fig.dpi
     FigureCanvasAgg(fig)
@@ -148,13 +192,10 @@ def png_bytes(fig: Figure, dpi: float, reduce: bool = True) -> bytes:
             engine.execute(fig)  # what savefig's first, undrawn pass would do
             with matplotlib.rc_context({"figure.autolayout": False, "figure.constrained_layout.use": False}):
                 fig.set_layout_engine(None)  # no engine: savefig draws once
-        buf = io.BytesIO()
         if reduce:
             with reduced_lines(fig):
-                fig.savefig(buf, format="png", dpi=dpi)
-        else:
-            fig.savefig(buf, format="png", dpi=dpi)
-        return buf.getvalue()
+                return _drawn_png(fig, dpi)
+        return _drawn_png(fig, dpi)
     finally:
         if engine is not None:
             fig.set_layout_engine(engine)
