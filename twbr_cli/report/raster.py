@@ -157,7 +157,8 @@ def encode_png(rgba: np.ndarray, dpi: float | None = None) -> bytes:
     :data:`ZLIB_LEVEL`; ``dpi`` [dots per inch] recorded in a pHYs chunk (pixels per metre)."""
     rgba = np.asarray(rgba)
     if rgba.dtype != np.uint8 or rgba.ndim != 3 or rgba.shape[2] != 4:
-        raise ValueError(f"encode_png wants an (height, width, 4) uint8 array, not {rgba.dtype} {rgba.shape}")
+        raise ValueError(f"encode_png wants an (height, width, 4) uint8 array, not {rgba.dtype} "
+                         f"{rgba.shape}")
     height, width = rgba.shape[:2]
     opaque = bool(np.all(rgba[..., 3] == 255))
     pixels = rgba[..., :3] if opaque else rgba
