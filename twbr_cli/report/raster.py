@@ -183,8 +183,8 @@ def _drawn_png(fig: Figure, dpi: float) -> bytes:
 
 def png_bytes(fig: Figure, dpi: float, reduce: bool = True) -> bytes:
     """``fig`` as PNG at ``dpi``: laid out once at that dpi, drawn once, dense lines reduced
-    (:func:`reduced_lines`) unless ``reduce`` is false, written by :func:`encode_png`. ``fig`` is left as it was (its dpi,
-    canvas, layout engine and line data)."""
+    (:func:`reduced_lines`) unless ``reduce`` is false, written by :func:`encode_png`. ``fig`` is
+    left as it was (its dpi, canvas, layout engine and line data)."""
     engine, canvas, fig_dpi = fig.get_layout_engine(), fig.canvas, fig.dpi
     FigureCanvasAgg(fig)
     try:
