@@ -46,6 +46,10 @@ LATE_IMPORTS: dict[tuple[str, str], str] = {
     ("run.engine", "kinds"): "the CLI imports the engine and forks its worker before anything heavy is "
     "imported; the kinds (numpy and the case modules) are imported after, in both processes",
     ("run.engine", "sim.jit"): "numba's set-up, in the engine's worker only",
+    ("report.pool", "report.raster"): "raster imports matplotlib; a sweep imports the pool before its "
+    "workers start and matplotlib only once they compute (run.sweep._report_imports)",
+    ("run.sweep", "report.sweep"): "the sweep page imports matplotlib (0.35-0.6 s): imported once the "
+    "chunks compute, on the CPU they leave, not before the workers start",
     ("kinds.mujoco", "sim.mujoco_plant"): "the plant imports mujoco (the optional extra twbr[mujoco]) at "
     "its top; only a MuJoCo case that runs loads it, so twbr without mujoco imports and runs",
 }

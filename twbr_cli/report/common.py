@@ -11,9 +11,7 @@ import platform
 from typing import Any
 
 import jinja2
-import matplotlib
 import numpy as np
-import scipy
 
 from .. import __version__
 from ..records import ScenarioResult
@@ -45,6 +43,9 @@ ENV.filters["f"] = lambda v, d=3: f"{v:.{d}f}"
 
 def versions() -> dict[str, str]:
     """Versions of twbr and the numerical stack this run used."""
+    import matplotlib  # here, not at the top: a sweep's index check needs this module, not matplotlib
+    import scipy
+
     return {"twbr": __version__, "numpy": np.__version__, "scipy": scipy.__version__,
             "matplotlib": matplotlib.__version__, "python": platform.python_version()}
 

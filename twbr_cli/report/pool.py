@@ -43,11 +43,12 @@ import pickle
 from collections.abc import Callable, Iterator
 from concurrent.futures import Future, ProcessPoolExecutor
 from contextlib import contextmanager
-
-from matplotlib.figure import Figure
+from typing import TYPE_CHECKING
 
 from ..process import deferred_interrupts, fork_available, forked_pool, usable_cpus
-from . import raster
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 #: Set to ``1`` to draw every figure in process (debugging, profiling, a platform where forking
 #: a process that has loaded numba's or MuJoCo's threads misbehaves).
@@ -68,7 +69,15 @@ def parallel_possible() -> bool:
 
 def _draw(payload: bytes, dpi: float) -> bytes:
     """In a worker: the pickled figure's PNG."""
-    return raster.png_bytes(pickle.loads(payload), dpi)
+    return _raster().png_bytes(pickle.loads(payload), dpi)
+
+
+def _raster():  # noqa: ANN202
+    """:mod:`.raster`, imported on the first figure: it imports matplotlib (0.35-0.6 s), which a
+    sweep imports only once its workers compute (:func:`twbr_cli.run.sweep.run_sweep`)."""
+    from . import raster
+
+    return raster
 
 
 #: The figures a batch of workers builds (:meth:`_Pool.dispatch`), set while they are forked.
@@ -78,7 +87,7 @@ _BATCH: list[tuple[Callable[[], Figure], float]] = []
 def made_png(make: Callable[[], Figure], dpi: float) -> tuple[bytes, tuple[float, float]]:
     """``make()``'s PNG and its size in inches (built and drawn here)."""
     fig = make()
-    return raster.png_bytes(fig, dpi), tuple(fig.get_size_inches())
+    return _raster().png_bytes(fig, dpi), tuple(fig.get_size_inches())
 
 
 def _draw_made(index: int) -> tuple[bytes, tuple[float, float]]:
@@ -121,7 +130,7 @@ class Drawing:
                 if self._pool is not None and self._pool.held is self:
                     self._pool.held = None
                 fig, self._fig = self._fig, None
-                self._png = raster.png_bytes(fig, self._dpi)
+                self._png = _raster().png_bytes(fig, self._dpi)
             self._future, self._make = None, None
         return self._png
 
@@ -225,9 +234,11 @@ def submit(fig: Figure | Callable[[], Figure], dpi: float) -> Drawing:
     submitted since the last batch) is forked when one of their PNGs is first asked for: submit
     all of a page's figures, then collect them. What ``make`` reads must be in place when it is
     submitted and not change until then."""
+    from matplotlib.figure import Figure  # loaded already: ``fig`` or what ``make`` builds is one
+
     if isinstance(fig, Figure):
         if _active is None:
-            return Drawing(None, fig, dpi, png=raster.png_bytes(fig, dpi))
+            return Drawing(None, fig, dpi, png=_raster().png_bytes(fig, dpi))
         return _active.submit(fig, dpi)
     if _active is None:
         return Drawing(None, None, dpi, make=fig)

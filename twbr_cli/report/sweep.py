@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import html
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -131,9 +132,18 @@ def heatmap(table: dict[str, np.ndarray], x: str, y: str, value: str, bins: int 
     :data:`NONFINITE_COLOUR` (legend). ``mark``: the base case's ``(x, y)``, drawn as a cross.
     ``notes``: receives a sentence on the scale used, for the caption.
     """
-    from matplotlib.colors import BoundaryNorm, ListedColormap, LogNorm
-    from matplotlib.patches import Patch
+    make, said = heatmap_maker(table, x, y, value, bins, mark, t_end)
+    if notes is not None:
+        notes.extend(said)
+    return make()
 
+
+def heatmap_maker(table: dict[str, np.ndarray], x: str, y: str, value: str, bins: int = 25,
+                  mark: tuple[float, float] | None = None,
+                  t_end: float | None = None) -> tuple[Callable[[], Figure], list[str]]:
+    """:func:`heatmap` in two steps: the cells are computed now, and returned with the caption's
+    sentences and the function that draws the figure from them (``make() -> Figure``, which a
+    figure worker can call: :func:`twbr_cli.report.figures.draw`)."""
     labels: dict[str, list[str]] = {}
 
     def axis(k: str) -> np.ndarray:
@@ -162,9 +172,7 @@ def heatmap(table: dict[str, np.ndarray], x: str, y: str, value: str, bins: int 
     np.add.at(samples, (iy, ix), 1.0)
     with np.errstate(invalid="ignore"):
         mean = total / count
-    fig = Figure(figsize=(6.4, 5.0), layout="constrained")
-    ax = fig.add_subplot()
-    handles = []
+    notes: list[str] = []
     boolean = set(np.unique(zv[ok])).issubset({0.0, 1.0})
     when = f" at t_end = {t_end:g} s" if t_end is not None else ""
     if value == "outcome":
@@ -172,74 +180,91 @@ def heatmap(table: dict[str, np.ndarray], x: str, y: str, value: str, bins: int 
         for code in range(len(OUTCOMES)):
             sel = ok & (zv == code)
             np.add.at(votes[code], (iy[sel], ix[sel]), 1.0)
-        mode = np.where(votes.sum(axis=0) > 0, np.argmax(votes, axis=0), np.nan)
-        cmap = ListedColormap(list(OUTCOME_COLOURS))
-        norm = BoundaryNorm(np.arange(len(OUTCOMES) + 1) - 0.5, cmap.N)
-        ax.pcolormesh(ex, ey, np.ma.masked_invalid(mode), cmap=cmap, norm=norm, shading="flat")
-        handles = [Patch(color=c, label=f"{name} ({int(np.sum(zv == i))})")
-                   for i, (name, c) in enumerate(zip(OUTCOMES, OUTCOME_COLOURS))][::-1]
-        if notes is not None and bins < 10_000 and np.any(votes.sum(axis=0) > 1):
+        cells = np.where(votes.sum(axis=0) > 0, np.argmax(votes, axis=0), np.nan)
+        outcome_counts = [int(np.sum(zv == i)) for i in range(len(OUTCOMES))]
+        if bins < 10_000 and np.any(votes.sum(axis=0) > 1):
             notes.append("Each cell shows the most common outcome of its samples.")
     elif boolean:
-        mesh = ax.pcolormesh(ex, ey, np.ma.masked_invalid(mean), cmap="RdYlGn", vmin=0, vmax=1,
-                             shading="flat")
-        fig.colorbar(mesh, ax=ax, label=f"fraction {value}{when}")
-        if notes is not None and value == "balanced":
+        cells = mean
+        if value == "balanced":
             notes.append(f"Green: |gamma| < 0.01 rad{when}. Red means only that |gamma| is not yet inside "
                          "0.01 rad at the end of the run: it includes runs still converging, runs "
                          "settled at a small offset and runs that fell; the outcome map tells them apart.")
     else:
-        mean = _cell_medians(zv[ok], iy[ok], ix[ok], shape)
-        kind, lo, hi = colour_scale(mean)
-        norm = LogNorm(lo, hi) if kind == "log" else None
-        mesh = ax.pcolormesh(ex, ey, np.ma.masked_invalid(mean), cmap="viridis", norm=norm, shading="flat")
-        fig.colorbar(mesh, ax=ax, label=f"median {label(value)}" + (" (log scale)" if kind == "log" else ""))
-        if notes is not None and np.any(count > 1):
+        cells = _cell_medians(zv[ok], iy[ok], ix[ok], shape)
+        scale, lo, hi = colour_scale(cells)
+        if np.any(count > 1):
             notes.append(f"Each cell shows the median of its samples' finite values of {value}; "
                          f"{int(np.sum(~ok))} non-finite samples are not in it.")
-        if notes is not None and kind == "log":
+        if scale == "log":
             notes.append(f"Log colour scale: the finite values of {value} span {lo:.2g} .. {hi:.2g} "
                          f"({math.log10(hi / lo):.1f} decades).")
     empty = (samples > 0) & (count == 0)
-    if np.any(empty):
-        ax.pcolormesh(ex, ey, np.ma.masked_where(~empty, np.ones(shape)),
-                      cmap=ListedColormap([NONFINITE_COLOUR]), vmin=0, vmax=1, shading="flat")
-        meaning = NONFINITE_MEANING.get(value, "no finite value (the state left the numbers)")
-        handles.append(Patch(color=NONFINITE_COLOUR, label=f"{meaning}: {int(np.sum(~ok))} samples"))
-    if mark is not None and x not in labels and y not in labels:
-        (h,) = ax.plot([mark[0]], [mark[1]], marker="x", color="black", markersize=10, mew=2, ls="none",
-                       label="base case")
-        handles.append(h)
-    if handles:  # below the axes, so that it hides no cell
-        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, frameon=False,
-                  fontsize="small")
-    if logx:
-        ax.set_xscale("log")
-    if logy:
-        ax.set_yscale("log")
-    if x in labels:
-        ax.set_xticks(range(len(labels[x])), labels[x])
-    if y in labels:
-        ax.set_yticks(range(len(labels[y])), labels[y])
-    ax.set_xlabel(label(x))
-    ax.set_ylabel(label(y))
-    ax.set_title(f"{name(value)}{when}", fontsize="medium", wrap=True)
-    return fig
+    n_nonfinite = int(np.sum(~ok))
+
+    def make() -> Figure:
+        from matplotlib.colors import BoundaryNorm, ListedColormap, LogNorm
+        from matplotlib.patches import Patch
+
+        fig = Figure(figsize=(6.4, 5.0), layout="constrained")
+        ax = fig.add_subplot()
+        handles = []
+        if value == "outcome":
+            cmap = ListedColormap(list(OUTCOME_COLOURS))
+            norm = BoundaryNorm(np.arange(len(OUTCOMES) + 1) - 0.5, cmap.N)
+            ax.pcolormesh(ex, ey, np.ma.masked_invalid(cells), cmap=cmap, norm=norm, shading="flat")
+            handles = [Patch(color=c, label=f"{name} ({n})")
+                       for name, c, n in zip(OUTCOMES, OUTCOME_COLOURS, outcome_counts)][::-1]
+        elif boolean:
+            mesh = ax.pcolormesh(ex, ey, np.ma.masked_invalid(cells), cmap="RdYlGn", vmin=0, vmax=1,
+                                 shading="flat")
+            fig.colorbar(mesh, ax=ax, label=f"fraction {value}{when}")
+        else:
+            norm = LogNorm(lo, hi) if scale == "log" else None
+            mesh = ax.pcolormesh(ex, ey, np.ma.masked_invalid(cells), cmap="viridis", norm=norm,
+                                 shading="flat")
+            log_note = " (log scale)" if scale == "log" else ""
+            fig.colorbar(mesh, ax=ax, label=f"median {label(value)}{log_note}")
+        if np.any(empty):
+            ax.pcolormesh(ex, ey, np.ma.masked_where(~empty, np.ones(shape)),
+                          cmap=ListedColormap([NONFINITE_COLOUR]), vmin=0, vmax=1, shading="flat")
+            meaning = NONFINITE_MEANING.get(value, "no finite value (the state left the numbers)")
+            handles.append(Patch(color=NONFINITE_COLOUR, label=f"{meaning}: {n_nonfinite} samples"))
+        if mark is not None and x not in labels and y not in labels:
+            (h,) = ax.plot([mark[0]], [mark[1]], marker="x", color="black", markersize=10, mew=2, ls="none",
+                           label="base case")
+            handles.append(h)
+        if handles:  # below the axes, so that it hides no cell
+            ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2,
+                      frameon=False, fontsize="small")
+        if logx:
+            ax.set_xscale("log")
+        if logy:
+            ax.set_yscale("log")
+        if x in labels:
+            ax.set_xticks(range(len(labels[x])), labels[x])
+        if y in labels:
+            ax.set_yticks(range(len(labels[y])), labels[y])
+        ax.set_xlabel(label(x))
+        ax.set_ylabel(label(y))
+        ax.set_title(f"{name(value)}{when}", fontsize="medium", wrap=True)
+        return fig
+
+    return make, notes
 
 
-def success_curve(
+def success_maker(
     table: dict[str, np.ndarray], x: str, bins: int = 10
-) -> tuple[Figure, list[dict[str, Any]]]:
-    """Success rate (fraction of ``passed``) against one varied quantity, per value or per bin."""
+) -> tuple[Callable[[], Figure], list[dict[str, Any]]]:
+    """Success rate (fraction of ``passed``) against one varied quantity, per value or per bin:
+    the table's rows now, with the function that draws the figure from them (``make() ->
+    Figure``, as :func:`heatmap_maker`)."""
     passed = np.asarray(table["passed"], float)
     xv = table[x]
     rows: list[dict[str, Any]] = []
-    fig = Figure(figsize=(6.4, 3.8), layout="constrained")
-    ax = fig.add_subplot()
     if not _numeric(xv):
         labels = sorted(set(xv.tolist()))
         rates = [float(np.mean(passed[xv == v])) for v in labels]
-        ax.bar(labels, rates, color="#1b6ca8")
         rows = [{"x": v, "n": int(np.sum(xv == v)), "rate": r} for v, r in zip(labels, rates)]
     else:
         xv = np.asarray(xv, float)
@@ -254,20 +279,30 @@ def success_curve(
         with np.errstate(invalid="ignore", divide="ignore"):
             mid = (rate + z * z / (2 * n)) / (1 + z * z / n)
             half = z * np.sqrt(rate * (1 - rate) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-        ax.fill_between(centres, mid - half, mid + half, color="#1b6ca8", alpha=0.2, label="95 % interval")
-        ax.plot(centres, rate, "o-", color="#1b6ca8", label="success rate")
-        ax.legend(frameon=False)
         rows = [{"x": f"{edges[i]:.4g} .. {edges[i + 1]:.4g}", "n": int(n[i]),
                  "rate": float(rate[i]) if n[i] else math.nan} for i in range(centres.size)]
         if "outcome" in table:  # how the samples of each bin ended, not only whether they passed
             oc = np.asarray(table["outcome"], float)
             for i, r in enumerate(rows):
                 r["outcomes"] = [int(np.sum((idx == i) & (oc == c))) for c in range(len(OUTCOMES))]
-    ax.set_ylim(-0.03, 1.03)
-    ax.set_xlabel(label(x))
-    ax.set_ylabel("success rate")
-    ax.grid(alpha=0.3)
-    return fig, rows
+
+    def make() -> Figure:
+        fig = Figure(figsize=(6.4, 3.8), layout="constrained")
+        ax = fig.add_subplot()
+        if not _numeric(xv):
+            ax.bar(labels, rates, color="#1b6ca8")
+        else:
+            ax.fill_between(centres, mid - half, mid + half, color="#1b6ca8", alpha=0.2,
+                            label="95 % interval")
+            ax.plot(centres, rate, "o-", color="#1b6ca8", label="success rate")
+            ax.legend(frameon=False)
+        ax.set_ylim(-0.03, 1.03)
+        ax.set_xlabel(label(x))
+        ax.set_ylabel("success rate")
+        ax.grid(alpha=0.3)
+        return fig
+
+    return make, rows
 
 
 def curve(table: dict[str, np.ndarray], x: str, y: str, group: str | None = None,
@@ -315,35 +350,35 @@ def render_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepRe
     figures: list[dict[str, Any]] = []
     for h in spec.report.get("heatmaps", []):
         # a grid sweep: one cell per grid point unless bins are given
-        notes: list[str] = []
+        # the cells and captions computed here, the figures built and drawn by the figure workers
         bins = h.get("bins", 10_000 if spec.grid_shape else 25)
-        fig = heatmap(table, h["x"], h["y"], h["value"], bins,
-                      mark=_base_point(result, h["x"], h["y"]), notes=notes,
-                      t_end=t_end if "outcome" in table else None)
+        make, notes = heatmap_maker(table, h["x"], h["y"], h["value"], bins,
+                                    mark=_base_point(result, h["x"], h["y"]),
+                                    t_end=t_end if "outcome" in table else None)
         entry = {"title": f"{name(h['value'])} over {name(h['x'])} and {name(h['y'])}",
-                 "short": f"map of {h['value']}", "src": draw(fig), "rows": None,
+                 "short": f"map of {h['value']}", "src": draw(make), "rows": None,
                  "notes": " ".join(notes), "compare_src": None}
         if compared is not None and spec.compare is not None and h["value"] in compared:
-            other_notes: list[str] = []
-            other = heatmap(compared, h["x"], h["y"], h["value"], bins,
-                            mark=_base_point(result, h["x"], h["y"]), notes=other_notes,
-                            t_end=t_end if "outcome" in compared else None)
+            other, other_notes = heatmap_maker(compared, h["x"], h["y"], h["value"], bins,
+                                               mark=_base_point(result, h["x"], h["y"]),
+                                               t_end=t_end if "outcome" in compared else None)
             entry.update(compare_src=draw(other), compare_name=spec.compare.name,
                          compare_notes=" ".join(other_notes))
         figures.append(entry)
     for s in spec.report.get("success", []):
-        fig, rows = success_curve(table, s["x"], s.get("bins", 10))
+        make, rows = success_maker(table, s["x"], s.get("bins", 10))
         figures.append({"title": f"success rate against {name(s['x'])}", "short": f"success by {s['x']}",
-                        "src": draw(fig), "rows": rows, "x_label": label(s["x"]),
+                        "src": draw(make), "rows": rows, "x_label": label(s["x"]),
                         "notes": "", "compare_src": None})
     for c in spec.report.get("curves", []):
-        fig = curve(table, c["x"], c["y"], c.get("group"), bool(c.get("logx")), bool(c.get("logy")))
         figures.append({"title": f"{name(c['y'])} against {name(c['x'])}", "short": f"{c['y']} by {c['x']}",
-                        "src": draw(fig), "rows": None, "notes": "", "compare_src": None})
+                        "src": draw(lambda c=c: curve(table, c["x"], c["y"], c.get("group"),
+                                                      bool(c.get("logx")), bool(c.get("logy")))),
+                        "rows": None, "notes": "", "compare_src": None})
     for c in spec.report.get("scatter", []):
-        fig = scatter(table, c["x"], c["y"], bool(c.get("logy")))
         figures.append({"title": f"{name(c['y'])} against {name(c['x'])}, one point per sample",
-                        "short": f"{c['y']} vs {c['x']}", "src": draw(fig),
+                        "short": f"{c['y']} vs {c['x']}",
+                        "src": draw(lambda c=c: scatter(table, c["x"], c["y"], bool(c.get("logy")))),
                         "rows": None, "notes": "", "compare_src": None})
     figures = collect(figures)  # all submitted above, drawn on the figure pool meanwhile
     for i, f in enumerate(figures):

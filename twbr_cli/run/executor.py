@@ -22,7 +22,7 @@ import contextlib
 import signal
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures import as_completed as cf_completed
 from typing import Any
@@ -74,17 +74,23 @@ class Executor:
             self.pool = forked_pool(self.workers, watch=True)
         return self.pool
 
-    def map_unordered(self, fn: Any, items: list[Any]) -> Iterator[tuple[Any, Any]]:
-        """Yield ``(item, result)`` as each finishes."""
+    def map_unordered(self, fn: Any, items: list[Any],
+                      started: Callable[[], None] | None = None) -> Iterator[tuple[Any, Any]]:
+        """Yield ``(item, result)`` as each finishes. ``started()``, when given, is called once
+        every item is handed to the workers (before the first result; in process: first), for
+        work of this process that can overlap theirs."""
+        started = started or (lambda: None)
         if self.client is not None:
             as_completed = _distributed().as_completed
             futures = {self.client.submit(fn, it, pure=False): it for it in items}
+            started()
             for fut in as_completed(futures):
                 yield futures[fut], fut.result()
         elif self.workers > 1:
             pool = self._local_pool()
             futures = {pool.submit(fn, it): it for it in items}
             try:
+                started()
                 for fut in cf_completed(futures):
                     yield futures[fut], fut.result()
             except BaseException:
@@ -92,6 +98,7 @@ class Executor:
                     fut.cancel()
                 raise
         else:
+            started()
             for it in items:
                 yield it, fn(it)
 

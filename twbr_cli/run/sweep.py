@@ -25,7 +25,6 @@ from ..dynamics.state import STATE_LABELS, Idx
 from ..errors import InputError, Interrupted, TwbrError
 from ..kinds import kind_of
 from ..records import Case, Simulation, SweepResult, SweepSpec
-from ..report.sweep import render_report
 from ..sim.jit import compiling
 from ..sim.settings import SimulationError
 from .chunks import ResumeFolder, chunk_identity
@@ -251,7 +250,7 @@ def _compute(spec: SweepSpec, chunks: list[Chunk], done: dict[int, dict[str, np.
     if progress is not None:
         progress.start(spec.n_samples, sum(_rows(c) for c in chunks if c.index in done))
     try:
-        for ch, result in executor.map_unordered(run_chunk, todo):
+        for ch, result in executor.map_unordered(run_chunk, todo, started=_report_imports):
             resume.save(ident[ch.index], result)
             done[ch.index] = result
             if progress is not None:
@@ -260,6 +259,13 @@ def _compute(spec: SweepSpec, chunks: list[Chunk], done: dict[int, dict[str, np.
         if progress is not None:
             progress.stop()
     return resumed
+
+
+def _report_imports() -> None:
+    """What the report needs (matplotlib, the page), imported once the workers compute: on a
+    CPU they fill, it costs the sweep about half its import time (0.35-0.6 s) instead of all of
+    it before the workers start."""
+    from ..report import sweep  # noqa: F401
 
 
 def _result(spec: SweepSpec, chunks: list[Chunk], done: dict[int, dict[str, np.ndarray]],
@@ -378,6 +384,8 @@ def _write_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepRe
                   compared: dict[str, np.ndarray] | None = None) -> None:
     """The report's files into ``tmp`` (the temporary folder of :func:`report_folder`); the
     CSV on a thread while the page's figures draw."""
+    from ..report.sweep import render_report  # (imported already while the chunks ran: _report_imports)
+
     csv_written = written_meanwhile(lambda: write_csv(tmp / "results.csv", table), "twbr-csv")
     try:
         html = render_report(spec, table, result, compared)
