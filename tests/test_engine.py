@@ -177,3 +177,46 @@ def test_a_failed_simulation_on_the_engine_is_the_in_process_failure(tmp_path: P
             assert a["cases"][case].get(key) == b["cases"][case].get(key), (case, key)
         assert ((tmp_path / "a" / "mixed" / f"trajectory-{case}.csv").read_bytes()
                 == (tmp_path / "b" / "mixed" / f"trajectory-{case}.csv").read_bytes())
+
+
+def test_the_console_script_starts_the_engine_only_for_commands_that_run_cases() -> None:
+    from twbr_cli.__main__ import _engine_ahead
+
+    assert _engine_ahead(["twbr", "run", "s.yaml"]) and _engine_ahead(["twbr", "reproduce-paper", "-q"])
+    assert not _engine_ahead(["twbr", "run", "s.yaml", "--help"]) and not _engine_ahead(["twbr", "run", "-h"])
+    assert not _engine_ahead(["twbr", "sweep", "s.yaml"]) and not _engine_ahead(["twbr"])
+
+
+@needs_fork
+def test_the_console_script_forks_the_engine_before_the_cli_and_the_command_adopts_it(tmp_path: Path) -> None:
+    """``python -m twbr_cli run``, as the console script runs it: the engine's worker is forked
+    before typer is imported, the command's block adopts that worker (no second fork), and the
+    report is written; a command line that never reaches the block (a missing file, a usage
+    error) ends at once with its exit code, its worker killed."""
+    text = (ROOT / "scenarios" / "paper-open-loop.yaml").read_text(encoding="utf-8")
+    path = tmp_path / "s.yaml"
+    path.write_text(text.replace("t_end: 100", "t_end: 2"), encoding="utf-8")
+    script = ("import sys\n"
+              "from twbr_cli.run import engine\n"
+              "forks = []\n"
+              "real = engine._started_engine\n"
+              "def counted():\n"
+              "    forks.append('typer' in sys.modules)\n"
+              "    return real()\n"
+              "engine._started_engine = counted\n"
+              "import atexit\n"
+              "atexit.register(lambda: print('engine forks (typer loaded):', forks, file=sys.stderr))\n"
+              "from twbr_cli.__main__ import main\n"
+              "sys.argv = ['twbr'] + sys.argv[1:]\n"
+              "main()\n")
+    env = {k: v for k, v in os.environ.items() if k not in (engine.SERIAL_CASES_ENV, "TWBR_SERIAL_FIGURES")}
+    done = subprocess.run([sys.executable, "-c", script, "run", str(path), "--out", str(tmp_path / "a"), "-q"],
+                          capture_output=True, text=True, env=env, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert "engine forks (typer loaded): [False]" in done.stderr
+    assert (tmp_path / "a" / "paper-open-loop" / "index.html").is_file()
+    for argv, code in ((["run", str(tmp_path / "missing.yaml")], 2), (["run", str(path), "--no-such-option"], 2)):
+        ended = subprocess.run([sys.executable, "-c", script, *argv], capture_output=True, text=True, env=env,
+                               timeout=60)
+        assert ended.returncode == code, ended.stderr
+        assert "engine forks (typer loaded): [False]" in ended.stderr

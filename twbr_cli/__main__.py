@@ -9,13 +9,29 @@ from __future__ import annotations
 
 import sys
 
+#: The commands that run cases on the case engine (:mod:`twbr_cli.run.engine`): its worker is
+#: forked before the CLI is imported, so that numba's set-up starts 0.15-0.2 s sooner.
+ENGINE_COMMANDS = ("run", "reproduce-paper")
+
+
+def _engine_ahead(argv: list[str]) -> bool:
+    """Whether the command line is one that will enter the case engine (not its ``--help``)."""
+    return len(argv) > 1 and argv[1] in ENGINE_COMMANDS and not {"-h", "--help"} & set(argv[2:])
+
 
 def main() -> None:
     """Import the CLI and run it (:func:`twbr_cli.cli.main`); interrupted while importing: one
-    line, exit code 130 (:data:`twbr_cli.errors.EXIT_INTERRUPTED`)."""
+    line, exit code 130 (:data:`twbr_cli.errors.EXIT_INTERRUPTED`). For ``run`` and
+    ``reproduce-paper`` the case engine's worker is started first (:func:`twbr_cli.run.engine.prestart`)."""
     try:
+        if _engine_ahead(sys.argv):
+            from .run import engine
+
+            engine.prestart()
         from .cli import main as cli_main
     except KeyboardInterrupt:
+        if "twbr_cli.run.engine" in sys.modules:
+            sys.modules["twbr_cli.run.engine"].abandon()
         sys.stderr.write("interrupted: nothing was written\n")
         raise SystemExit(130) from None
     cli_main()

@@ -666,6 +666,9 @@ def main() -> None:
             app()
         finally:
             _release_interrupts()  # no command started (--help, a usage error): delivered here
+            engine = sys.modules.get("twbr_cli.run.engine")  # its worker, if started for no command
+            if engine is not None:
+                engine.abandon()
     except SystemExit as stop:  # typer's standalone app always ends by SystemExit
         if stop.code == EXIT_INTERRUPTED and not _SPOKE[0]:
             # Ctrl-C before a command started (typer makes it exit 130 without a word)

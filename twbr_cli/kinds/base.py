@@ -327,6 +327,11 @@ class CaseKind:
     def render(self, result: ScenarioResult, paper_rows: list[dict[str, Any]]) -> str:
         raise NotImplementedError
 
+    def load_report(self) -> None:
+        """Import this kind's report page (and matplotlib with it) ahead of :meth:`render`: the
+        report writer does it while the cases run elsewhere (:func:`twbr_cli.run.scenario.run_scenario`'s
+        ``meanwhile``). Nothing by default."""
+
     @property
     def figures(self) -> dict[str, Callable[[Any], Any]]:
         """The report page's figures by key: ``make(case results) -> matplotlib Figure``."""

@@ -408,6 +408,9 @@ class ClosedLoop(CaseKind):
                 f"{m['max_abs_theta_dot_error']:.3g} rad/s, "
                 f"work-energy residual = {m['work_energy_residual']:.2e} J")
 
+    def load_report(self) -> None:
+        from ..report import closed_loop  # noqa: F401
+
     def render(self, result: ScenarioResult, paper_rows: list[dict[str, Any]]) -> str:
         from ..report.closed_loop import render_closed_loop
 

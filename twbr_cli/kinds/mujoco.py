@@ -318,6 +318,9 @@ class Mujoco(CaseKind):
         return (f"{result.case_id:<12} MuJoCo  timeconst {result.case.options.timeconst:g} s: {lift}; "
                 f"after: {result.metrics['outcome']}")
 
+    def load_report(self) -> None:
+        from ..report import crosscheck  # noqa: F401
+
     def render(self, result: ScenarioResult, paper_rows: list[dict[str, Any]]) -> str:
         from ..report.crosscheck import render_crosscheck
 

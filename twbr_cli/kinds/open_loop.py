@@ -210,6 +210,9 @@ class OpenLoop(CaseKind):
                      f"{result.metrics['max_rel_work_energy_residual']:.3e}")
         return line
 
+    def load_report(self) -> None:
+        from ..report import open_loop  # noqa: F401
+
     def render(self, result: ScenarioResult, paper_rows: list[dict[str, Any]]) -> str:
         from ..report.open_loop import render_open_loop
 

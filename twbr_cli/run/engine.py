@@ -21,7 +21,10 @@ this process and dies with it (:func:`twbr_cli.process.forked_pool`); an interru
 error ending the block kills it (:func:`twbr_cli.process.stopped_at_end`).
 
 This module imports nothing heavy at its top: the CLI enters the block before it imports the
-rest of the command.
+rest of the command. The console script starts the worker even earlier, before it imports the
+CLI (:func:`prestart`, from :mod:`twbr_cli.__main__`: typer and its adapters take 0.15-0.2 s
+to import and build the command line), and :func:`case_engine` adopts it; a worker started so
+that no block adopts (a usage error) is killed when the command ends (:func:`abandon`).
 """
 
 from __future__ import annotations
@@ -34,12 +37,14 @@ from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
-from ..process import fork_available, forked_pool, stopped_at_end, usable_cpus
+from ..process import fork_available, forked_pool, kill_workers, stopped_at_end, usable_cpus
 
 #: Set to ``1`` to run every case of ``twbr run`` in its process (no case workers, no engine).
 SERIAL_CASES_ENV = "TWBR_SERIAL_CASES"
 
 _active: list[ProcessPoolExecutor] = []
+#: The worker :func:`prestart` forked, until :func:`case_engine` adopts it.
+_prestarted: list[ProcessPoolExecutor] = []
 #: The futures :func:`submit` gave out and :func:`result` has not collected yet.
 _ours: set[Future] = set()
 
@@ -63,15 +68,34 @@ def _warm_up() -> None:
     warm_up()
 
 
+def _started_engine() -> ProcessPoolExecutor:
+    pool = forked_pool(1)
+    pool.submit(_warm_up)  # (forked_pool forked the worker already: it warms up from now)
+    return pool
+
+
+def prestart() -> None:
+    """Fork the engine's worker now, for the :func:`case_engine` block the command will enter
+    (when :func:`wanted`). Called by the console script before it imports the CLI."""
+    if not _prestarted and not _active and wanted():
+        _prestarted.append(_started_engine())
+
+
+def abandon() -> None:
+    """Kill the worker of :func:`prestart` if no block adopted it (the command did not run)."""
+    while _prestarted:
+        kill_workers(_prestarted.pop())
+
+
 @contextlib.contextmanager
 def case_engine() -> Iterator[None]:
     """Within the block, :func:`submit` runs cases on the engine's worker (when :func:`wanted`),
-    forked and warming up from the block's start. Nested blocks share the outer one's worker."""
-    if _active or not wanted():
+    forked and warming up from the block's start, or from :func:`prestart`. Nested blocks share
+    the outer one's worker."""
+    if _active or not (_prestarted or wanted()):
         yield
         return
-    with stopped_at_end(forked_pool(1)) as pool:
-        pool.submit(_warm_up)  # (forked_pool forked the worker already: it warms up from now)
+    with stopped_at_end(_prestarted.pop() if _prestarted else _started_engine()) as pool:
         _active.append(pool)
         try:
             yield

@@ -63,7 +63,8 @@ def case_workers(scenario: Scenario, workers: int | None = None) -> int:
 
 def run_scenario(scenario: Scenario, on_case: Callable[[CaseResult], None] | None = None,
                  on_case_start: Callable[[Case, int, int], None] | None = None,
-                 workers: int | None = 1, started: Mapping[int, Future] | None = None) -> ScenarioResult:
+                 workers: int | None = 1, started: Mapping[int, Future] | None = None,
+                 meanwhile: Callable[[], None] | None = None) -> ScenarioResult:
     """Run every case (no files written).
 
     A case whose simulation fails (the integrator, or a non-finite state) is kept as a failed
@@ -80,7 +81,9 @@ def run_scenario(scenario: Scenario, on_case: Callable[[CaseResult], None] | Non
     Ctrl-C or an error the workers are killed before the exception goes on.
 
     ``started``: cases already started elsewhere, by index (:func:`start_long_cases`: the
-    futures of their results); they are collected, not run again.
+    futures of their results); they are collected, not run again. ``meanwhile()``, when given, is
+    called once every case is handed out and before the first result is awaited: work of this
+    process that overlaps the cases running on workers (the report writer imports its page).
     """
     cases, total = scenario.cases, len(scenario.cases)
     started = dict(started or {})
@@ -93,6 +96,8 @@ def run_scenario(scenario: Scenario, on_case: Callable[[CaseResult], None] | Non
                     if kind_of(c).runs_long and i not in started} if pool is not None else {})
         futures.update(started)
         on_engine = {i: engine.submit(c) for i, c in enumerate(cases) if i not in futures}
+        if meanwhile is not None:
+            meanwhile()
         for index, case in enumerate(cases):
             if on_case_start is not None:
                 on_case_start(case, index, total)
@@ -243,6 +248,13 @@ def write_outputs(result: ScenarioResult, out: Path | str) -> Path:
     return final
 
 
+def _load_reports(scenario: Scenario) -> None:
+    """Import the report pages of the scenario's kinds (matplotlib: 0.35-0.9 s) while its
+    cases run on the case engine, not after they return."""
+    for kind in {type(kind_of(c)): kind_of(c) for c in scenario.cases}.values():
+        kind.load_report()
+
+
 def run_scenario_file(path: Path | str, out: Path | str = "reports",
                       on_case: Callable[[CaseResult], None] | None = None,
                       on_case_start: Callable[[Case, int, int], None] | None = None,
@@ -267,7 +279,8 @@ def run_scenario_file(path: Path | str, out: Path | str = "reports",
     try:
         check_index(out)
         with report_folder(final, kind="study") as w:
-            result = run_scenario(scenario, on_case, on_case_start, workers=None, started=started)
+            result = run_scenario(scenario, on_case, on_case_start, workers=None, started=started,
+                                  meanwhile=lambda: _load_reports(scenario))
             result.seconds["simulate"] = sum(c.seconds for c in result.cases)
             _write_report(result, w.path)
         result.out_dir = final
