@@ -118,6 +118,25 @@ def test_figures_the_workers_build_have_the_serial_bytes_and_sizes() -> None:
 
 
 @needs_fork
+def test_start_drawing_forks_the_batch_before_the_page_collects_it() -> None:
+    """A page that calls start_drawing() once its figures are submitted has them drawing while
+    it computes the rest: the batch is forked then, each figure already on a worker, and
+    collecting gives the bytes of drawing them here; start_drawing() with nothing waiting (or
+    outside a pool) does nothing."""
+    cases = _short_paper_study().cases
+    serial = [figures.embed(figures.fig4_path(cases)), figures.embed(figures.fig6_energy(cases))]
+    figures.start_drawing()  # no pool: nothing to do
+    with pool.figure_pool(workers=2):
+        pending = [figures.draw(lambda: figures.fig4_path(cases)), figures.draw(lambda: figures.fig6_energy(cases))]
+        figures.start_drawing()
+        assert len(pool._active.batches) == 1 and all(p._drawing._future is not None for p in pending)
+        figures.start_drawing()  # again: no second batch
+        assert len(pool._active.batches) == 1
+        assert figures.collect(pending) == serial
+    assert multiprocessing.active_children() == []
+
+
+@needs_fork
 def test_a_lone_figure_to_build_is_built_here() -> None:
     _BUILT.clear()
     with pool.figure_pool(workers=2):

@@ -28,7 +28,7 @@ from ..dynamics.params import PARAM_DOC, PARAM_KEYS
 from ..dynamics.state import STATE_LABELS, STATE_UNITS, Idx
 from ..sim.metrics import GAMMA_TOL, TRACKING_FROM
 from .common import contact_sentence, generated, render_page, stylesheet, versions
-from .figures import collect, draw
+from .figures import collect, draw, start_drawing
 from .figures_closed import CHATTER_ZOOM_S, DRAW_ORDER, FIGURES, RESIDUAL_FLOOR, styles
 from .lqr import lqr_context, lqr_rows
 from .player import player_html
@@ -154,8 +154,9 @@ def render_closed_loop(
     smc = "sliding_mode" in laws
     # a study without a sliding-mode case has no sliding variables to draw
     # all submitted, then collected: built and drawn on the figure pool's workers (report.pool)
-    drawn = collect({key: draw(lambda make=FIGURES[key]: make(cases), fig_format) for key in DRAW_ORDER
-                     if key != "sliding" or smc})
+    pending = {key: draw(lambda make=FIGURES[key]: make(cases), fig_format) for key in DRAW_ORDER
+               if key != "sliding" or smc}
+    start_drawing()  # the rest of the page is computed while they draw
     s = result.scenario
     base = s.params
     param_rows = []
@@ -171,15 +172,13 @@ def render_closed_loop(
                            "overrides": overrides})
     state_rows = [{"key": k, "value": float(s.x0[i]), "unit": STATE_UNITS[k]}
                   for i, k in enumerate(STATE_LABELS)]
-    return render_page(
-        "closed_loop.html",
+    page = dict(
         s=s,
         result=result,
         cases=cases,
         styles=styles(cases),
         controllers=[controller_rows(c.case.controller) for c in cases],
         gain_keys=GAIN_KEYS,
-        figs=drawn,
         fig_format=fig_format,
         contrast=_contrast(cases),
         open_choices=OPEN_CHOICES if smc else (),
@@ -203,3 +202,4 @@ def render_closed_loop(
         generated=generated(),
         css=stylesheet(),
     )
+    return render_page("closed_loop.html", figs=collect(pending), **page)

@@ -93,8 +93,8 @@ def start_figures(result: ScenarioResult, found: list[dict[str, Any]] | None = N
 def render_crosscheck(result: ScenarioResult, fig_format: str = "png") -> str:
     """The cross-check report of one scenario, as a self-contained HTML string."""
     found = crosscheck.starts(result)
-    figs = {key: figures.draw(make, fig_format) for key, make in start_figures(result, found).items()}
-    figs = figures.collect(figs)  # built and drawn on the figure pool's workers meanwhile
+    pending = {key: figures.draw(make, fig_format) for key, make in start_figures(result, found).items()}
+    figures.start_drawing()  # built and drawn on the figure pool's workers while the rest is computed
     other = [c for c in result.cases if not any(c.case_id in (s["label"].split(", ")) for s in found)]
     # the animation in the figures' colours and labels (a MuJoCo case's Model is MM only as what
     # it is checked against, so it is named by its plant)
@@ -103,8 +103,9 @@ def render_crosscheck(result: ScenarioResult, fig_format: str = "png") -> str:
     styles = figures._style(result.cases)
     for c, st in zip(result.cases, styles):
         st.update(color=_colour(c, rank), label=_label(c))
-    return render_page("crosscheck.html", player=player_html(result.cases, styles),
-        s=result.scenario, result=result, cases=result.cases, starts=found, figs=figs,
+    player = player_html(result.cases, styles)
+    return render_page("crosscheck.html", player=player,
+        s=result.scenario, result=result, cases=result.cases, starts=found, figs=figures.collect(pending),
         fig_format=fig_format, windows=[f"{w:g}" for w in crosscheck.WINDOWS],
         components=crosscheck.COMPONENTS, other=other, shrinks=crosscheck.shrinks,
         isfinite=lambda v: v is not None and bool(np.isfinite(v)),

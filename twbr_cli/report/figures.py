@@ -455,6 +455,13 @@ def draw(fig: Figure | Callable[[], Figure], fmt: str = "png", parallel: bool = 
     return Pending(drawing, None)
 
 
+def start_drawing() -> None:
+    """The figures :func:`draw` was given so far start drawing now (:func:`twbr_cli.report.pool.start`):
+    call it once a page's figures are submitted, compute the rest of the page, then
+    :func:`collect`."""
+    pool.start()
+
+
 def collect(value: Any) -> Any:
     """``value`` with every :class:`Pending` in it (at any depth of dicts, lists and tuples)
     replaced by its :class:`Embedded`, waiting for the workers; raises what drawing raised."""

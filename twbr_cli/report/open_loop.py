@@ -135,7 +135,7 @@ def render_open_loop(
     cases = result.cases
     # all submitted, then collected: built and drawn on the figure pool's workers, the costliest
     # (Fig. 5's nine panels) first
-    drawn = figures.collect({
+    pending = {
         "fig5": figures.draw(lambda: figures.fig5_panels(cases), fig_format),
         "torques": figures.draw(lambda: figures.torque_figure(driven), fig_format) if driven else "",
         "fig4": figures.draw(lambda: figures.fig4_path(cases), fig_format),
@@ -143,16 +143,15 @@ def render_open_loop(
         "fig6": figures.draw(lambda: figures.fig6_energy(cases), fig_format),
         "contact": figures.draw(lambda: figures.contact_figure(cases), fig_format),
         "contact_zoom": figures.draw(lambda: figures.contact_figure(cases, t_max=CONTACT_ZOOM_S), fig_format),
-    })
+    }
+    figures.start_drawing()  # the rest of the page is computed while they draw
     s = result.scenario
     models_present = {c.model for c in result.cases}
-    return render_page(
-        "open_loop.html",
+    page = dict(
         s=s,
         result=result,
         cases=result.cases,
         both_models=models_present == {models.Model.MODIFIED, models.Model.CONVENTIONAL},
-        figs=drawn,
         fig_format=fig_format,
         colours={m.short: c for m, c in figures.MODEL_COLOURS.items()},
         paper_rows=paper_rows,
@@ -174,3 +173,4 @@ def render_open_loop(
         zoom=figures.ZOOM_S,
         player=player_html(result.cases, figures._style(result.cases)),
     )
+    return render_page("open_loop.html", figs=figures.collect(pending), **page)

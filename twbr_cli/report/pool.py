@@ -223,6 +223,15 @@ def figure_pool(workers: int | None = None) -> Iterator[None]:
         pool.close()
 
 
+def start() -> None:
+    """Fork the workers for the figures submitted so far as ``make`` functions now, rather than
+    when the first of their PNGs is asked for: a page with more to compute than its figures
+    submits them all, calls this, and computes the rest while they draw. Nothing outside a
+    :func:`figure_pool` block or with no such figure waiting."""
+    if _active is not None:
+        _active.dispatch()
+
+
 def submit(fig: Figure | Callable[[], Figure], dpi: float) -> Drawing:
     """Start drawing ``fig`` as PNG at ``dpi`` (:func:`~twbr_cli.report.raster.png_bytes`): on the
     workers of the current :func:`figure_pool`, else now. Do not change ``fig`` afterwards: a held

@@ -19,7 +19,7 @@ from .. import __version__
 from ..records import SweepResult, SweepSpec
 from ..sim.metrics import GAMMA_TOL, OUTCOME_HELD, OUTCOME_WINDOW, OUTCOMES
 from .common import generated, render_page, stylesheet
-from .figures import collect, draw
+from .figures import collect, draw, start_drawing
 from .quantities import DIVERGED_ABOVE, count_diverged, diverged, label, name
 
 
@@ -343,9 +343,11 @@ def _sliding_gains(controller: Any) -> dict[str, float | None]:
 
 
 def render_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepResult,
-                  compared: dict[str, np.ndarray] | None = None) -> str:
+                  compared: dict[str, np.ndarray] | None = None,
+                  meanwhile: Callable[[], None] | None = None) -> str:
     """The sweep's ``index.html``; with ``compared`` (the ``compare:`` sweep's results table) each
-    heatmap is drawn beside the compared sweep's map of the same value."""
+    heatmap is drawn beside the compared sweep's map of the same value. ``meanwhile()``, when
+    given, is called once the figures are drawing (the CSV is written then)."""
     t_end = spec.simulation.t_end or spec.base.settings.t_end
     figures: list[dict[str, Any]] = []
     for h in spec.report.get("heatmaps", []):
@@ -380,9 +382,9 @@ def render_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepRe
                         "short": f"{c['y']} vs {c['x']}",
                         "src": draw(lambda c=c: scatter(table, c["x"], c["y"], bool(c.get("logy")))),
                         "rows": None, "notes": "", "compare_src": None})
-    figures = collect(figures)  # all submitted above, drawn on the figure pool meanwhile
-    for i, f in enumerate(figures):
-        f["anchor"] = f"fig-{i + 1}"
+    start_drawing()  # all submitted above: drawn on the figure pool while the rest is done here
+    if meanwhile is not None:
+        meanwhile()
     metric, below = spec.success
     criterion = f"{metric} < {below:g}" if below is not None else f"{metric} is true"
     metric_cols = [k for k in table if k not in spec.samples and k not in ("sample",)]
@@ -427,6 +429,9 @@ def render_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepRe
         comparison = {"name": spec.compare.name, "title": spec.compare.title,
                       "samples": spec.compare.n_samples, "passed": int(np.sum(theirs)),
                       "both": int(np.sum(theirs & (table["passed"] == 1.0)))}
+    figures = collect(figures)
+    for i, f in enumerate(figures):
+        f["anchor"] = f"fig-{i + 1}"
     return render_page(
         "sweep.html", css=stylesheet(), generated=generated(),
         spec=spec, result=result, figures=figures, criterion=criterion, stats=stats, inputs=inputs,

@@ -13,6 +13,7 @@ import json
 import math
 import time
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -383,14 +384,20 @@ def _cells(name: str, values: np.ndarray) -> list[str]:
 def _write_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepResult, tmp: Path,
                   compared: dict[str, np.ndarray] | None = None) -> None:
     """The report's files into ``tmp`` (the temporary folder of :func:`report_folder`); the
-    CSV on a thread while the page's figures draw."""
+    CSV on a thread while the page's figures draw (started once they do: before, the thread
+    slowed this process's share of the page fivefold, and the workers started later)."""
     from ..report.sweep import render_report  # (imported already while the chunks ran: _report_imports)
 
-    csv_written = written_meanwhile(lambda: write_csv(tmp / "results.csv", table), "twbr-csv")
+    waits: list[Callable[[], None]] = []
+
+    def write_meanwhile() -> None:  # on a thread once the figures draw: it holds the GIL a lot
+        waits.append(written_meanwhile(lambda: write_csv(tmp / "results.csv", table), "twbr-csv"))
+
     try:
-        html = render_report(spec, table, result, compared)
+        html = render_report(spec, table, result, compared, meanwhile=write_meanwhile)
     finally:
-        csv_written()
+        if waits:
+            waits[0]()
     (tmp / "sweep.yaml").write_text(spec.text, encoding="utf-8")
     summary = {
         "sweep": spec.name, "title": spec.title, "base": str(spec.base_path), "case": spec.case_id,
