@@ -126,22 +126,38 @@ def test_no_engine_where_it_cannot_help(monkeypatch: pytest.MonkeyPatch) -> None
         assert not engine._active and engine.submit(None) is None
 
 
+#: ``python -m twbr_cli ARGS`` as the console script runs it, reporting at exit whether numba was
+#: loaded in this process and, for each case engine forked, whether typer was loaded by then.
+_ENTRY_PROBE = ("import sys, atexit\n"
+                "from twbr_cli.run import engine\n"
+                "forks = []\n"
+                "real = engine._started_engine\n"
+                "def counted():\n"
+                "    forks.append('typer' in sys.modules)\n"
+                "    return real()\n"
+                "engine._started_engine = counted\n"
+                "atexit.register(lambda: print('numba loaded:', 'numba' in sys.modules, file=sys.stderr))\n"
+                "atexit.register(lambda: print('engine forks (typer loaded):', forks, file=sys.stderr))\n"
+
+                "from twbr_cli.__main__ import main\n"
+                "sys.argv = ['twbr'] + sys.argv[1:]\n"
+                "main()\n")
+
+
 @needs_fork
 def test_twbr_run_runs_its_cases_on_the_engine_and_never_loads_numba(tmp_path: Path) -> None:
-    """The CLI's own process: the cases' numbers come back from the engine, and numba (which only
-    the engine's worker loads) is not in the parent's modules when the command ends."""
+    """The CLI's own process, entered as the console script enters it: the engine's worker is
+    forked before typer is imported and the command adopts it (one fork); the cases' numbers
+    come back from it, and numba (which only the engine's worker loads) is not in the parent's
+    modules when the command ends."""
     text = (ROOT / "scenarios" / "paper-open-loop.yaml").read_text(encoding="utf-8")
     path = tmp_path / "s.yaml"
     path.write_text(text.replace("t_end: 100", "t_end: 2"), encoding="utf-8")
-    script = ("import sys, atexit\n"
-              "atexit.register(lambda: print('numba loaded:', 'numba' in sys.modules, file=sys.stderr))\n"
-              "from twbr_cli.cli import main\n"
-              f"sys.argv = ['twbr', 'run', {str(path)!r}, '--out', {str(tmp_path / 'a')!r}, '-q']\n"
-              "main()\n")
     env = {k: v for k, v in os.environ.items() if k not in (engine.SERIAL_CASES_ENV, "TWBR_SERIAL_FIGURES")}
-    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=300)
+    done = subprocess.run([sys.executable, "-c", _ENTRY_PROBE, "run", str(path), "--out", str(tmp_path / "a"), "-q"],
+                          capture_output=True, text=True, env=env, timeout=300)
     assert done.returncode == 0, done.stderr
-    assert "numba loaded: False" in done.stderr
+    assert "numba loaded: False" in done.stderr and "engine forks (typer loaded): [False]" in done.stderr
     serial = subprocess.run([sys.executable, "-m", "twbr_cli", "run", str(path), "--out", str(tmp_path / "b"), "-q"],
                             capture_output=True, text=True, env={**env, engine.SERIAL_CASES_ENV: "1"}, timeout=300)
     assert serial.returncode == 0, serial.stderr
@@ -187,36 +203,45 @@ def test_the_console_script_starts_the_engine_only_for_commands_that_run_cases()
     assert not _engine_ahead(["twbr", "sweep", "s.yaml"]) and not _engine_ahead(["twbr"])
 
 
+def _children() -> int:
+    """Processes whose parent is this one (Linux /proc; -1 elsewhere)."""
+    if not os.path.isdir("/proc"):
+        return -1
+    n = 0
+    for d in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            with open(f"/proc/{d}/stat", encoding="ascii", errors="replace") as f:
+                n += int(f.read().rsplit(")", 1)[1].split()[1]) == os.getpid()
+        except (OSError, IndexError, ValueError):
+            pass
+    return n
+
+
 @needs_fork
-def test_the_console_script_forks_the_engine_before_the_cli_and_the_command_adopts_it(tmp_path: Path) -> None:
-    """``python -m twbr_cli run``, as the console script runs it: the engine's worker is forked
-    before typer is imported, the command's block adopts that worker (no second fork), and the
-    report is written; a command line that never reaches the block (a missing file, a usage
-    error) ends at once with its exit code, its worker killed."""
-    text = (ROOT / "scenarios" / "paper-open-loop.yaml").read_text(encoding="utf-8")
-    path = tmp_path / "s.yaml"
-    path.write_text(text.replace("t_end: 100", "t_end: 2"), encoding="utf-8")
-    script = ("import sys\n"
-              "from twbr_cli.run import engine\n"
-              "forks = []\n"
-              "real = engine._started_engine\n"
-              "def counted():\n"
-              "    forks.append('typer' in sys.modules)\n"
-              "    return real()\n"
-              "engine._started_engine = counted\n"
-              "import atexit\n"
-              "atexit.register(lambda: print('engine forks (typer loaded):', forks, file=sys.stderr))\n"
-              "from twbr_cli.__main__ import main\n"
-              "sys.argv = ['twbr'] + sys.argv[1:]\n"
-              "main()\n")
+def test_a_prestarted_engine_is_adopted_by_the_block_or_killed_by_abandon(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(engine, "wanted", lambda: True)  # (this process may have loaded numba)
+    before = _children()
+    engine.prestart()
+    assert len(engine._prestarted) == 1 and _children() in (before + 1, -1)
+    engine.abandon()
+    assert not engine._prestarted and _children() in (before, -1)
+    engine.prestart()
+    pool = engine._prestarted[0]
+    with engine.case_engine():
+        assert engine._active == [pool] and not engine._prestarted  # adopted, not forked again
+    assert _children() in (before, -1)
+
+
+@needs_fork
+def test_an_engine_started_for_a_command_that_never_runs_is_killed(tmp_path: Path) -> None:
+    """The console script forks the engine for ``run`` before it parses the command line; a
+    command line that never reaches the engine's block (a missing file, an unknown option) still
+    ends with its exit code (the worker is adopted and stopped, or killed by ``engine.abandon``)."""
     env = {k: v for k, v in os.environ.items() if k not in (engine.SERIAL_CASES_ENV, "TWBR_SERIAL_FIGURES")}
-    done = subprocess.run([sys.executable, "-c", script, "run", str(path), "--out", str(tmp_path / "a"), "-q"],
-                          capture_output=True, text=True, env=env, timeout=300)
-    assert done.returncode == 0, done.stderr
-    assert "engine forks (typer loaded): [False]" in done.stderr
-    assert (tmp_path / "a" / "paper-open-loop" / "index.html").is_file()
-    for argv, code in ((["run", str(tmp_path / "missing.yaml")], 2), (["run", str(path), "--no-such-option"], 2)):
-        ended = subprocess.run([sys.executable, "-c", script, *argv], capture_output=True, text=True, env=env,
-                               timeout=60)
-        assert ended.returncode == code, ended.stderr
+    path = tmp_path / "s.yaml"
+    path.write_text((ROOT / "scenarios" / "paper-open-loop.yaml").read_text(encoding="utf-8"), encoding="utf-8")
+    for argv in (["run", str(tmp_path / "missing.yaml")], ["run", str(path), "--no-such-option"]):
+        ended = subprocess.run([sys.executable, "-c", _ENTRY_PROBE, *argv], capture_output=True, text=True,
+                               env=env, timeout=60)
+        assert ended.returncode == 2, ended.stderr
         assert "engine forks (typer loaded): [False]" in ended.stderr
