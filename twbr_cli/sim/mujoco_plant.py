@@ -111,22 +111,31 @@ def wheel_normals(model: mujoco.MjModel, data: mujoco.MjData, wheel_geoms: tuple
     """``wheel_forces(...)[:, 2]``, the vertical component of the ground's force on each wheel
     [N], for the time-step loop: the same contacts, the same ``mj_contactForce`` and the same sum
     (``frame.T @ f`` is written out for its third component), without the arrays built per
-    contact (about 4 us a step against 9 us). ``f6`` is scratch space of 6 doubles."""
-    n = [0.0, 0.0]
+    contact, and in Python floats rather than numpy scalars (the same IEEE operations in the same
+    order: about 3 us a step, against 9 us for ``wheel_forces``). ``f6`` is scratch space of 6
+    doubles."""
     ncon = data.ncon
-    if ncon:
-        con = data.contact
-        geom1, geom2, frames = con.geom1, con.geom2, con.frame
-        for i in range(ncon):
-            g1, g2 = geom1[i], geom2[i]
-            for w in (0, 1):
-                g = wheel_geoms[w]
-                if g == g1 or g == g2:
-                    mujoco.mj_contactForce(model, data, i, f6)
-                    frame = frames[i]  # rows: normal, two tangents; column 2 their z components
-                    z = frame[2] * f6[0] + frame[5] * f6[1] + frame[8] * f6[2]
-                    n[w] += z if g2 == g else -z
-    return n[0], n[1]
+    if not ncon:
+        return 0.0, 0.0
+    con = data.contact
+    n0 = n1 = 0.0
+    wheel1, wheel2 = wheel_geoms
+    frames = None
+    for i, (g1, g2) in enumerate(con.geom.tolist()):  # Python ints and floats: no numpy scalars
+        for w, g in ((0, wheel1), (1, wheel2)):
+            if g == g1 or g == g2:
+                mujoco.mj_contactForce(model, data, i, f6)
+                if frames is None:
+                    frames = con.frame.tolist()
+                frame = frames[i]  # rows: normal, two tangents; elements 2, 5, 8 their z components
+                f0, f1, f2 = f6[:3].tolist()
+                z = frame[2] * f0 + frame[5] * f1 + frame[8] * f2
+                z = z if g2 == g else -z
+                if w == 0:
+                    n0 += z
+                else:
+                    n1 += z
+    return n0, n1
 
 
 @dataclass
@@ -186,6 +195,8 @@ def simulate_mujoco(p: RobotParams, x0: np.ndarray, settings: IntegrationSetting
     f6 = np.zeros(6)
     prev = None
     steps = 0
+    step, timestep = mujoco.mj_step, ms.timestep
+    settled = False  # both wheels loaded and neither off since (the time-step loop's common case)
     for k in range(n):
         if drive is not None:
             data.ctrl[:] = drive(float(t[k]))  # the torques of the sample's time (its forces)
@@ -202,27 +213,18 @@ def simulate_mujoco(p: RobotParams, x0: np.ndarray, settings: IntegrationSetting
         forces[:, :, k] = wheel_forces(model, data, geoms)
         if k == n - 1:
             break
-        target = int(round(t[k + 1] / ms.timestep))
+        target = int(round(t[k + 1] / timestep))
         while steps < target:
-            time_now = steps * ms.timestep
+            time_now = steps * timestep
             if drive is not None:
                 data.ctrl[:] = drive(time_now)
-            mujoco.mj_step(model, data)  # contacts and geom positions: those of time_now
+            step(model, data)  # contacts and geom positions: those of time_now
             steps += 1
             normal = wheel_normals(model, data, geoms, f6)
-            for w in (0, 1):
-                if normal[w] > 0.0:
-                    if up[w]:
-                        lands[w].append(time_now)
-                    off_since[w], up[w] = None, False
-                    loaded[w] = True
-                    continue
-                if off_since[w] is None and loaded[w]:
-                    off_since[w] = time_now
-                if (off_since[w] is not None and not up[w]
-                        and data.geom_xpos[geoms[w], 2] - radius >= ms.lift_clearance):
-                    up[w] = True
-                    lifts[w].append(off_since[w])
+            # both wheels loaded, as they were (most steps): the lift test would change nothing
+            if not (settled and normal[0] > 0.0 and normal[1] > 0.0):
+                settled = _lift_test(normal, time_now, data, geoms, radius, ms.lift_clearance, loaded,
+                                     off_since, up, lifts, lands)
             if (steps & 1023) == 0 and not np.all(np.isfinite(data.qvel)):
                 err = SimulationError(f"case {label!r}: MuJoCo's state became non-finite near "
                                       f"t = {time_now:.6g} s", t_fail=float(time_now))
@@ -230,6 +232,31 @@ def simulate_mujoco(p: RobotParams, x0: np.ndarray, settings: IntegrationSetting
                 raise err
     return MujocoRun(t=t, states=states, roll=roll, z=z, kinetic=kin, potential=pot, forces=forces,
                      lift_times=lifts, land_times=lands, steps=steps, hinges=hinges)
+
+
+def _lift_test(normal: tuple[float, float], time_now: float, data: mujoco.MjData, geoms: tuple[int, int],
+               radius: float, clearance: float, loaded: list[bool], off_since: list[float | None],
+               up: list[bool], lifts: tuple[list[float], list[float]],
+               lands: tuple[list[float], list[float]]) -> bool:
+    """One time step of :func:`simulate_mujoco`'s lift-off bookkeeping, per wheel: a wheel with a
+    positive normal force is loaded (a landing when it was up); one without starts an unloaded
+    spell (once it has carried load) that is a lift-off from its start when the wheel rises
+    ``clearance`` above the floor. Updates the lists in place; returns whether both wheels are
+    now loaded with no spell open (then a step with both normal forces positive changes nothing)."""
+    for w in (0, 1):
+        if normal[w] > 0.0:
+            if up[w]:
+                lands[w].append(time_now)
+            off_since[w], up[w] = None, False
+            loaded[w] = True
+            continue
+        if off_since[w] is None and loaded[w]:
+            off_since[w] = time_now
+        if (off_since[w] is not None and not up[w]
+                and data.geom_xpos[geoms[w], 2] - radius >= clearance):
+            up[w] = True
+            lifts[w].append(off_since[w])
+    return loaded == [True, True] and up == [False, False] and off_since == [None, None]
 
 
 def _partial(t: np.ndarray, states: np.ndarray, roll: np.ndarray, z: np.ndarray, kin: np.ndarray,
