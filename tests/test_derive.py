@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 sm = pytest.importorskip("sympy")
-
+from sympy.core.function import AppliedUndef  # noqa: E402
 from typer.testing import CliRunner  # noqa: E402
 
 from twbr_cli import derive  # noqa: E402
@@ -44,11 +44,65 @@ def _nonzero_somewhere(expr) -> bool:
     return False
 
 
+def _circle_normal_form(expr):
+    """The numerator of ``expr`` (a rational function of symbols and of sines and cosines of
+    symbols or their multiples) with each ``sin(a)``, ``cos(a)`` a variable ``s_a``, ``c_a``,
+    reduced modulo ``s_a**2 + c_a**2 - 1``: zero exactly when ``expr`` is identically zero.
+    (Those relations, one per angle, are a Groebner basis: their leading terms ``s_a**2`` are
+    coprime; the ideal they generate is prime, so a polynomial vanishing wherever they do lies
+    in it.) None when ``expr`` holds anything else (another function, a power of a symbol with a
+    symbolic exponent), which this test cannot decide. Functions of time and their derivatives
+    count as symbols."""
+    e = sm.sympify(expr)
+    # time derivatives and functions of time (dynamicsymbols): independent variables here
+    for kind in (sm.Derivative, AppliedUndef):
+        e = e.xreplace({f: sm.Dummy(str(f)) for f in e.atoms(kind)})
+    e = sm.expand_trig(e)
+    angles = sorted({f.args[0] for f in e.atoms(sm.sin, sm.cos)}, key=str)
+    variables, relations = {}, []
+    for i, a in enumerate(angles):
+        s_, c_ = sm.Dummy(f"s{i}"), sm.Dummy(f"c{i}")
+        variables.update({sm.sin(a): s_, sm.cos(a): c_})
+        relations.append(s_**2 + c_**2 - 1)
+    num = sm.numer(sm.together(e.xreplace(variables)))
+    if any(not isinstance(f, sm.Symbol) for f in num.atoms(sm.Function, sm.Symbol)):
+        return None
+    gens = [v for a in angles for v in (variables[sm.sin(a)], variables[sm.cos(a)])]
+    gens += sorted(num.free_symbols - set(gens), key=str)
+    if not gens:
+        return sm.expand(num)
+    try:
+        poly = sm.Poly(num, *gens)
+    except sm.PolynomialError:
+        return None
+    if not relations:
+        return poly.as_expr()
+    _, remainder = sm.reduced(poly.as_expr(), relations, *gens, order="lex")
+    return remainder
+
+
 def _zero(expr) -> bool:
-    """Identically zero: a point where it is not says no at once; else sympy simplifies it to 0."""
+    """Identically zero: a point where it is not says no at once; else the exact reduction of
+    :func:`_circle_normal_form` (deterministic, a fraction of a second), and only for what it
+    cannot decide sympy's simplify, whose time depends on the hash seed (once over 25 minutes of
+    CI on an identity of test_zero_dynamics)."""
     if _nonzero_somewhere(expr):
         return False
+    form = _circle_normal_form(expr)
+    if form is not None:
+        return form == 0
     return sm.simplify(sm.expand_trig(sm.simplify(expr))) == 0
+
+
+def test_the_circle_normal_form_decides_trigonometric_identities() -> None:
+    g, t, a, b = sm.symbols("gamma theta a b")
+    assert _circle_normal_form(sm.sin(g) ** 2 + sm.cos(g) ** 2 - 1) == 0
+    assert _circle_normal_form(sm.sin(2 * g) - 2 * sm.sin(g) * sm.cos(g)) == 0
+    assert _circle_normal_form(a / (1 + sm.cos(g)) - a * (1 - sm.cos(g)) / sm.sin(g) ** 2) == 0
+    assert _circle_normal_form(sm.cos(g - t) - sm.cos(g) * sm.cos(t) - sm.sin(g) * sm.sin(t)) == 0
+    assert _circle_normal_form(sm.sin(g) ** 2 - sm.cos(g) ** 2) != 0
+    assert _circle_normal_form(a * sm.sin(g) - b * sm.sin(g)) != 0  # zero only where a = b
+    assert _circle_normal_form(sm.exp(g) - 1) is None and _circle_normal_form(a**b - 1) is None
 
 
 def _all_zero(mat) -> bool:
