@@ -7,6 +7,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -107,12 +108,15 @@ def test_a_forked_pools_workers_leave_ctrl_c_to_us_and_skip_the_inherited_heap()
     from twbr_cli.process import forked_pool, kill_workers, usable_cpus
 
     assert 1 <= usable_cpus() <= (os.cpu_count() or 1)
+    threads_before = set(threading.enumerate())
     pool = forked_pool(2)
     try:
         assert pool.submit(_worker_view).result(timeout=60) == (True, True, os.getpid())
         pids = [p.pid for p in pool._processes.values()]
     finally:
         kill_workers(pool)
+    # the pool's own thread has ended too: nothing of it is left for the interpreter's exit
+    assert not [t for t in set(threading.enumerate()) - threads_before if type(t).__name__ == "_ExecutorManagerThread"]
     # gone from the system (a worker the pool's own thread reaped first reads "started" to
     # multiprocessing, which then cannot wait for it: look at /proc, not at is_alive)
     deadline = time.monotonic() + 10

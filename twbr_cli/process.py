@@ -159,19 +159,31 @@ def forked_pool(workers: int, watch: bool = False, background: bool = False) -> 
 
 
 def kill_workers(pool: ProcessPoolExecutor) -> None:
-    """Kill the pool's worker processes now (what they were computing is lost) and reap them."""
+    """Kill the pool's worker processes now (what they were computing is lost), reap them, and
+    wait for the pool's own thread to end.
+
+    That last wait matters at exit: a pool whose thread still runs keeps the process from
+    ending at once (:func:`exit_promptly` leaves it to Python), and Python's exit then wakes the
+    thread through a pipe the thread may be closing at that moment (``concurrent.futures``'
+    ``_python_exit`` does not take the pool's lock in Python 3.11): "Exception ignored ...
+    OSError: Bad file descriptor" after the one interrupted line (seen once in a CI run of
+    tests/test_safe_writes.py's signals at random moments). With the workers dead, the
+    thread ends at once."""
+    thread = getattr(pool, "_executor_manager_thread", None)  # (shutdown forgets it)
     kill = getattr(pool, "kill_workers", None)  # Python >= 3.14
     if kill is not None:
         kill()
-        return
-    procs = list((getattr(pool, "_processes", None) or {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
-    for p in procs:
-        with contextlib.suppress(OSError, ValueError, AttributeError):
-            p.kill()
-    for p in procs:
-        with contextlib.suppress(OSError, ValueError, AttributeError, AssertionError):
-            p.join(5.0)
+    else:
+        procs = list((getattr(pool, "_processes", None) or {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for p in procs:
+            with contextlib.suppress(OSError, ValueError, AttributeError):
+                p.kill()
+        for p in procs:
+            with contextlib.suppress(OSError, ValueError, AttributeError, AssertionError):
+                p.join(5.0)
+    if thread is not None and thread is not threading.current_thread():
+        thread.join(5.0)  # it has seen the workers die and closes its pipes
 
 
 @contextlib.contextmanager
