@@ -1,5 +1,5 @@
 """Where a sweep's chunks run (twbr_cli.run.executor), and what this process does meanwhile:
-``map_unordered(..., started=...)`` calls ``started`` once every chunk is handed out, and a
+``map_unordered(..., meanwhile=...)`` calls ``meanwhile`` once every chunk is handed out, and a
 sweep imports its report (matplotlib) only then, not before its workers start."""
 
 from __future__ import annotations
@@ -10,6 +10,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
+from test_sweep import BASE, GRID, write
 
 from twbr_cli.process import fork_available
 from twbr_cli.run.executor import Executor
@@ -22,13 +23,13 @@ def _square(x: int) -> int:
 
 
 @pytest.mark.parametrize("workers", [1, 2])
-def test_started_is_called_once_after_every_item_is_handed_out(workers):
+def test_meanwhile_is_called_once_after_every_item_is_handed_out(workers):
     if workers > 1 and not fork_available():
         pytest.skip("local workers are forked")
     events: list[str] = []
     executor = Executor(None, workers)
     try:
-        for item, result in executor.map_unordered(_square, [1, 2, 3, 4], started=lambda: events.append("started")):
+        for item, result in executor.map_unordered(_square, [1, 2, 3, 4], meanwhile=lambda: events.append("started")):
             events.append(f"{item}:{result}")
     finally:
         executor.close()
@@ -40,26 +41,8 @@ def test_started_is_called_once_after_every_item_is_handed_out(workers):
 def test_a_sweep_imports_matplotlib_only_once_its_workers_compute(tmp_path):
     """The real command, in its own process: at the moment the chunk workers are forked,
     matplotlib is not loaded (it is imported while they compute), and the report is written."""
-    (tmp_path / "base.yaml").write_text(textwrap.dedent("""\
-        name: base
-        params: {base: eq14}
-        initial_state: {x: 0, y: 0, theta: 0, gamma: 0.2, u: 0, theta_dot: 0, gamma_dot: 0}
-        integration: {t_end: 0.2, sample_dt: 0.01}
-        cases:
-          - id: MM
-            model: modified
-        """))
-    (tmp_path / "grid.yaml").write_text(textwrap.dedent("""\
-        name: grid
-        base: base.yaml
-        case: MM
-        simulation: {path: batch, dt: 0.001, chunk_size: 2}
-        grid:
-          initial_state.gamma: {start: -0.2, stop: 0.2, num: 4}
-        success: {metric: energy_max_rel_drift, below: 1.0e-6}
-        report:
-          success: [{x: initial_state.gamma}]
-        """))
+    write(tmp_path, "base.yaml", BASE)
+    write(tmp_path, "grid.yaml", GRID)
     probe = textwrap.dedent(f"""\
         import sys
         from twbr_cli import cli

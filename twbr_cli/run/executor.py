@@ -75,22 +75,22 @@ class Executor:
         return self.pool
 
     def map_unordered(self, fn: Any, items: list[Any],
-                      started: Callable[[], None] | None = None) -> Iterator[tuple[Any, Any]]:
-        """Yield ``(item, result)`` as each finishes. ``started()``, when given, is called once
+                      meanwhile: Callable[[], None] | None = None) -> Iterator[tuple[Any, Any]]:
+        """Yield ``(item, result)`` as each finishes. ``meanwhile()``, when given, is called once
         every item is handed to the workers (before the first result; in process: first), for
         work of this process that can overlap theirs."""
-        started = started or (lambda: None)
+        meanwhile = meanwhile or (lambda: None)
         if self.client is not None:
             as_completed = _distributed().as_completed
             futures = {self.client.submit(fn, it, pure=False): it for it in items}
-            started()
+            meanwhile()
             for fut in as_completed(futures):
                 yield futures[fut], fut.result()
         elif self.workers > 1:
             pool = self._local_pool()
             futures = {pool.submit(fn, it): it for it in items}
             try:
-                started()
+                meanwhile()
                 for fut in cf_completed(futures):
                     yield futures[fut], fut.result()
             except BaseException:
@@ -98,7 +98,7 @@ class Executor:
                     fut.cancel()
                 raise
         else:
-            started()
+            meanwhile()
             for it in items:
                 yield it, fn(it)
 

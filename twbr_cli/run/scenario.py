@@ -251,7 +251,7 @@ def write_outputs(result: ScenarioResult, out: Path | str) -> Path:
 def _load_reports(scenario: Scenario) -> None:
     """Import the report pages of the scenario's kinds (matplotlib: 0.35-0.9 s) while its
     cases run on the case engine, not after they return."""
-    for kind in {type(kind_of(c)): kind_of(c) for c in scenario.cases}.values():
+    for kind in {kind_of(c) for c in scenario.cases}:  # (each kind is one registry instance)
         kind.load_report()
 
 

@@ -251,7 +251,7 @@ def _compute(spec: SweepSpec, chunks: list[Chunk], done: dict[int, dict[str, np.
     if progress is not None:
         progress.start(spec.n_samples, sum(_rows(c) for c in chunks if c.index in done))
     try:
-        for ch, result in executor.map_unordered(run_chunk, todo, started=_report_imports):
+        for ch, result in executor.map_unordered(run_chunk, todo, meanwhile=_report_imports):
             resume.save(ident[ch.index], result)
             done[ch.index] = result
             if progress is not None:
