@@ -187,3 +187,34 @@ def test_a_compiled_open_loop_run_imports_no_scipy_integrate() -> None:
             "print('scipy.integrate' in sys.modules)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False", out.stderr
+
+
+def test_a_compiled_run_loads_scipys_blas_wrappers_alone_and_gets_the_same_numbers() -> None:
+    """numba's BLAS check (its CPU target's first load) and the kernels' ``np.dot`` find
+    ``scipy.linalg.cython_blas`` loaded from its file (:func:`twbr_cli.sim.jit.load_blas_wrappers`),
+    so a fresh process runs a compiled case without importing the package ``scipy.linalg`` (0.14-0.3 s
+    here). Its numbers are this process's, where ``scipy.linalg`` was imported the usual way; and
+    ``scipy.linalg`` imported after it still offers the module."""
+    import subprocess
+    import sys
+
+    import scipy.linalg  # noqa: F401 (here: the usual import, before any compiled call)
+
+    x = np.array([0, 0, 0, np.pi / 2, 4.0, np.pi / 5, np.pi / 10])
+    here = simulate_open_loop("MM", RobotParams.eq14(), x, IntegrationSettings(t_end=0.5, sample_dt=0.01))
+    code = ("import sys, numpy as np\n"
+            "from twbr_cli.dynamics.params import RobotParams\n"
+            "from twbr_cli.sim.open_loop import simulate_open_loop\n"
+            "from twbr_cli.sim.settings import IntegrationSettings\n"
+            "x = np.array([0, 0, 0, np.pi / 2, 4.0, np.pi / 5, np.pi / 10])\n"
+            "r = simulate_open_loop('MM', RobotParams.eq14(), x, IntegrationSettings(t_end=0.5, sample_dt=0.01))\n"
+            "print('scipy.linalg' in sys.modules, 'scipy.linalg.cython_blas' in sys.modules)\n"
+            "sys.stdout.write(r.states.tobytes().hex() + '\\n')\n"
+            "import scipy.linalg\n"
+            "from scipy.linalg import cython_blas\n"
+            "print(cython_blas is sys.modules['scipy.linalg.cython_blas'], float(scipy.linalg.blas.ddot([1., 2.], [3., 4.])))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    loaded, y, after = out.stdout.splitlines()
+    assert loaded == "False True", out.stderr
+    assert bytes.fromhex(y) == here.states.tobytes()
+    assert after == "True 11.0"

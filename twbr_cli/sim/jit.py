@@ -12,16 +12,71 @@ light to import (:func:`numba_available` asks without compiling anything).
 from __future__ import annotations
 
 import contextlib
+import importlib.machinery
+import importlib.util
+import os
+import sys
 from collections.abc import Iterator
 from typing import Any
 
 from ..process import deferred_interrupts
 
+#: scipy's Cython BLAS wrappers, the module numba takes its BLAS functions from.
+BLAS_WRAPPERS = "scipy.linalg.cython_blas"
+
+
+def load_blas_wrappers() -> None:
+    """Load :data:`BLAS_WRAPPERS` without running the package ``scipy.linalg`` (what numba's
+    BLAS check needs, at a twentieth of its cost).
+
+    When numba's CPU target first loads (a process's first compiled call), ``numba.np.arraymath``
+    checks that BLAS is there for ``np.dot`` by importing ``scipy.linalg.cython_blas``; the
+    kernels' ``np.dot`` calls later take their function pointers from that module's
+    ``__pyx_capi__``. Importing it the usual way first runs ``scipy.linalg/__init__.py``, which
+    imports the rest of ``scipy.linalg`` and through scipy's array-API layer most of numpy's
+    submodules (``numpy.ma``, ``numpy.testing``, ``numpy.f2py``...): 0.14-0.3 s here, on the
+    path to a compiled case's first result. The extension module alone takes 0.01 s: it is
+    loaded from its file and registered in ``sys.modules`` under its full name, where every
+    later ``import scipy.linalg.cython_blas`` (numba's, or the package's own once something
+    imports ``scipy.linalg``) finds it. The same module, the same BLAS: the numbers do not
+    change.
+
+    Does nothing when the module or ``scipy.linalg`` is loaded already, and leaves the usual
+    import to numba when anything here fails (scipy missing, another layout)."""
+    if BLAS_WRAPPERS in sys.modules or "scipy.linalg" in sys.modules:
+        return
+    try:
+        scipy_spec = importlib.util.find_spec("scipy")
+        if scipy_spec is None or not scipy_spec.submodule_search_locations:
+            return
+        linalg = [os.path.join(d, "linalg") for d in scipy_spec.submodule_search_locations]
+        found = importlib.machinery.PathFinder.find_spec("cython_blas", linalg)
+        if found is None or not isinstance(found.loader, importlib.machinery.ExtensionFileLoader):
+            return
+        loader = importlib.machinery.ExtensionFileLoader(BLAS_WRAPPERS, found.origin)
+        spec = importlib.util.spec_from_file_location(BLAS_WRAPPERS, found.origin, loader=loader)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[BLAS_WRAPPERS] = module
+        try:
+            loader.exec_module(module)
+        except BaseException:
+            del sys.modules[BLAS_WRAPPERS]
+            raise
+    except Exception:  # pragma: no cover - numba then imports it the usual way
+        return
+
+
+def _import_numba() -> Any:
+    load_blas_wrappers()
+    import numba
+
+    return numba
+
 
 def numba_available() -> bool:
     """Whether numba imports (it is a dependency; the numpy and scipy paths run without it)."""
     try:
-        import numba  # noqa: F401
+        _import_numba()
     except ImportError:  # pragma: no cover - numba is a dependency
         return False
     return True
@@ -30,7 +85,7 @@ def numba_available() -> bool:
 def njit(fn: Any = None, **options: Any) -> Any:
     """``numba.njit(fn, cache=True, **options)``, or without the cache where numba can put it
     nowhere. Used as ``@njit`` or ``@njit(fastmath=..., inline=...)``."""
-    import numba
+    numba = _import_numba()
 
     options.pop("cache", None)
 
