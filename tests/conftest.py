@@ -16,6 +16,7 @@ in the fixture's docstring, so they land on the same worker and it is made once 
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import sysconfig
@@ -32,6 +33,15 @@ from twbr_cli.records import ScenarioResult
 from twbr_cli.run.scenario import run_scenario_file
 
 ROOT = Path(__file__).resolve().parents[1]
+
+# The tests that stop a command with Ctrl-C send SIGINT to it and expect its one interrupted line.
+# A shell without job control starts a background job (``pytest ... &`` in a script) with SIGINT
+# ignored, every process it starts inherits that, and Python keeps an ignored SIGINT ignored: the
+# commands under test would then run to the end (exit 0) whatever the signal, and those tests fail
+# for a reason that is not twbr's. Here SIGINT gets Python's own handler back; a handler is not
+# inherited across exec, so every command a test starts begins with the default, as at a terminal.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 #: Default ranges of :func:`random_states` (uniform), by state component [SI units, rad].
 STATE_RANGES: dict[str, tuple[float, float]] = {
