@@ -7,6 +7,7 @@ from __future__ import annotations
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import pytest
@@ -60,3 +61,48 @@ def test_a_sweep_imports_matplotlib_only_once_its_workers_compute(tmp_path):
     assert done.returncode == 0, done.stdout + done.stderr
     assert "matplotlib loaded when the workers fork: False" in done.stdout
     assert (tmp_path / "out" / "grid" / "index.html").is_file()
+
+
+def _all_done(executor: Executor) -> None:
+    """Wait (at most 60 s) until the workers have finished every item of the executor's map."""
+    deadline = time.monotonic() + 60
+    while not all(f.done() for f in executor._unyielded) and time.monotonic() < deadline:
+        time.sleep(0.01)
+
+
+@pytest.mark.skipif(not fork_available(), reason="local workers are forked")
+def test_an_interruption_during_meanwhile_leaves_the_finished_items_to_keep():
+    """Ctrl-C while ``meanwhile()`` runs (a sweep importing its report): the items the workers
+    finished meanwhile are still there for the caller to keep, not lost with the map."""
+    executor = Executor(None, 2)
+
+    def interrupted() -> None:
+        _all_done(executor)
+        raise KeyboardInterrupt
+
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            for _ in executor.map_unordered(_square, [1, 2, 3, 4], meanwhile=interrupted):
+                raise AssertionError("nothing is yielded before meanwhile returns")
+        assert sorted(executor.finished()) == [(1, 1), (2, 4), (3, 9), (4, 16)]
+        assert executor.finished() == []  # (handed over once)
+    finally:
+        executor.close(kill=True)
+
+
+@pytest.mark.skipif(not fork_available(), reason="local workers are forked")
+def test_an_interruption_while_the_caller_keeps_a_result_leaves_it_and_the_rest():
+    """Ctrl-C while the caller is keeping one result: that one (the caller may not have kept it
+    whole) and every other finished one are handed over; the ones it went through are not."""
+    executor = Executor(None, 2)
+    kept = []
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            for item, result in executor.map_unordered(_square, [1, 2, 3, 4], meanwhile=lambda: _all_done(executor)):
+                if len(kept) == 2:
+                    raise KeyboardInterrupt
+                kept.append((item, result))
+        rest = executor.finished()
+        assert len(rest) == 2 and sorted(kept + rest) == [(1, 1), (2, 4), (3, 9), (4, 16)]
+    finally:
+        executor.close(kill=True)

@@ -24,9 +24,10 @@ from typer.testing import CliRunner
 
 from twbr_cli.cli import app
 from twbr_cli.errors import EXIT_INTERRUPTED
+from twbr_cli.process import fork_available
 from twbr_cli.run import chunks as run_chunks
 from twbr_cli.run import sweep as run_sweep
-from twbr_cli.run.executor import Interruptions, interrupted_by
+from twbr_cli.run.executor import Executor, Interruptions, interrupted_by
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -516,3 +517,35 @@ def test_ctrl_c_with_one_worker_inside_a_kernel_ends_in_the_resume_message(kill_
     assert proc.returncode == EXIT_INTERRUPTED, err
     assert "Traceback" not in err and "SystemError" not in err, err
     assert err.rstrip().endswith("run the same command to resume"), err
+
+
+@pytest.mark.skipif(not fork_available(), reason="local workers are forked")
+def test_ctrl_c_while_the_report_imports_keeps_the_chunks_finished_meanwhile(folder: Path, monkeypatch) -> None:
+    """The sweep imports its report while the workers compute (``_report_imports``); a Ctrl-C
+    landing there keeps every chunk they finished by then, and the next run computes none."""
+    from test_executor import _all_done
+
+    executors: list[Executor] = []
+
+    class Recorded(Executor):
+        def __init__(self, *args, **kwargs) -> None:
+            super().__init__(*args, **kwargs)
+            executors.append(self)
+
+    def interrupted_import() -> None:
+        _all_done(executors[0])
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(run_sweep, "Executor", Recorded)
+    monkeypatch.setattr(run_sweep, "_report_imports", interrupted_import)
+    with pytest.raises(run_sweep.Interrupted, match="3 of 3 chunks kept"):
+        run_sweep.run_sweep_file(folder / "grid.yaml", folder / "out", workers=2)
+    monkeypatch.undo()
+
+    def not_again(ch):
+        raise AssertionError(f"chunk {ch.index} was kept: it is not computed again")
+
+    monkeypatch.setattr(run_sweep, "run_chunk", not_again)
+    run_sweep.run_sweep_file(folder / "grid.yaml", folder / "out", workers=1)
+    monkeypatch.undo()
+    assert (folder / "out" / "grid" / "results.csv").read_bytes() == _fresh_csv(folder)

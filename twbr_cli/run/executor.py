@@ -23,7 +23,7 @@ import signal
 import threading
 import time
 from collections.abc import Callable, Iterator
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures import as_completed as cf_completed
 from typing import Any
 
@@ -55,6 +55,8 @@ class Executor:
     def __init__(self, scheduler: str | None, workers: int | None) -> None:
         self.client = None
         self.pool: ProcessPoolExecutor | None = None
+        #: Items of the local workers' last map whose results the caller has not had yet.
+        self._unyielded: dict[Future, Any] = {}
         if scheduler is not None:
             Client = _distributed().Client
             try:
@@ -89,10 +91,12 @@ class Executor:
         elif self.workers > 1:
             pool = self._local_pool()
             futures = {pool.submit(fn, it): it for it in items}
+            self._unyielded = dict(futures)
             try:
                 meanwhile()
                 for fut in cf_completed(futures):
                     yield futures[fut], fut.result()
+                    self._unyielded.pop(fut, None)  # (asked for the next: the caller is done with it)
             except BaseException:
                 for fut in futures:
                     fut.cancel()
@@ -101,6 +105,19 @@ class Executor:
             meanwhile()
             for it in items:
                 yield it, fn(it)
+
+    def finished(self) -> list[tuple[Any, Any]]:
+        """``(item, result)`` of every item of the last :meth:`map_unordered` on local workers
+        that a worker finished without error and that the caller has not been through: what an
+        interruption would otherwise lose, when it lands while ``meanwhile()`` runs (a sweep's
+        report import, 0.4-0.8 s of its first chunks) or while the caller keeps one result and
+        others come in. The one being kept when it landed is among them. Empty on a Dask cluster
+        (fetching results from it after an interruption could wait on the network) and in
+        process (nothing runs beside the caller)."""
+        out = [(item, fut.result()) for fut, item in self._unyielded.items()
+               if fut.done() and not fut.cancelled() and fut.exception() is None]
+        self._unyielded = {}
+        return out
 
     def close(self, kill: bool = False) -> None:
         """Release the workers; ``kill``: stop them now (after an interruption or an error)."""

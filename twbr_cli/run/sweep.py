@@ -250,12 +250,20 @@ def _compute(spec: SweepSpec, chunks: list[Chunk], done: dict[int, dict[str, np.
     _warm_up(spec)
     if progress is not None:
         progress.start(spec.n_samples, sum(_rows(c) for c in chunks if c.index in done))
+    def keep(ch: Chunk, result: dict[str, np.ndarray]) -> None:
+        resume.save(ident[ch.index], result)
+        done[ch.index] = result
+        if progress is not None:
+            progress.advance(_rows(ch))
+
     try:
-        for ch, result in executor.map_unordered(run_chunk, todo, meanwhile=_report_imports):
-            resume.save(ident[ch.index], result)
-            done[ch.index] = result
-            if progress is not None:
-                progress.advance(_rows(ch))
+        try:
+            for ch, result in executor.map_unordered(run_chunk, todo, meanwhile=_report_imports):
+                keep(ch, result)
+        except BaseException:  # (an interruption, or a chunk's error): keep what is finished
+            for ch, result in executor.finished():
+                keep(ch, result)
+            raise
     finally:
         if progress is not None:
             progress.stop()
