@@ -250,6 +250,7 @@ def _compute(spec: SweepSpec, chunks: list[Chunk], done: dict[int, dict[str, np.
     _warm_up(spec)
     if progress is not None:
         progress.start(spec.n_samples, sum(_rows(c) for c in chunks if c.index in done))
+
     def keep(ch: Chunk, result: dict[str, np.ndarray]) -> None:
         resume.save(ident[ch.index], result)
         done[ch.index] = result
