@@ -73,6 +73,67 @@ def test_twbr_imports_without_dask() -> None:
     assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr
 
 
+def _norm(name: str) -> str:
+    return name.lower().replace("_", "-").replace(".", "-")
+
+
+def _plain_install() -> set[str]:
+    """The distributions a plain ``pip install twbr`` brings: twbr, its requirements that no
+    extra guards, theirs, and so on (platform markers are not evaluated: more, never fewer)."""
+    seen: set[str] = set()
+    todo = ["twbr"]
+    while todo:
+        name = todo.pop()
+        if name in seen:
+            continue
+        seen.add(name)
+        try:
+            reqs = metadata.requires(name) or []
+        except metadata.PackageNotFoundError:  # (a platform's requirement, not installed here)
+            continue
+        for req in reqs:
+            spec, _, marker = req.partition(";")
+            if "extra" not in marker:
+                base = spec.split("[")[0].split("(")[0]
+                for cut in "<>=!~ ":
+                    base = base.split(cut)[0]
+                todo.append(_norm(base.strip()))
+    return seen
+
+
+#: Modules that import an extra at their top, loaded only when a command needs it (and
+#: ``twbr_cli.derive``: sympy); ``__main__`` runs the command line when imported.
+_NEEDS_AN_EXTRA = ("sim.mujoco_plant", "__main__")
+
+
+def test_twbr_needs_nothing_a_plain_install_does_not_bring() -> None:
+    """With every module of an installed distribution that ``pip install twbr`` would not bring
+    made unimportable (the extras, the test tools, and what those pulled in, such as the click
+    that dask requires), every module of twbr imports and the command line runs, its errors
+    included. A twbr module importing such a module at its top fails here, before a user's plain
+    install does."""
+    plain = _plain_install()
+    blocked = sorted(module for module, dists in metadata.packages_distributions().items()
+                     if module.isidentifier() and not any(_norm(d) in plain for d in dists))
+    assert "click" in blocked or "click" not in metadata.packages_distributions(), "click came with dask only"
+    code = textwrap.dedent(f"""\
+        import importlib, pkgutil, sys
+        for name in {blocked!r}:
+            sys.modules[name] = None
+        import twbr_cli
+        for m in pkgutil.walk_packages(twbr_cli.__path__, "twbr_cli."):
+            if not m.name.endswith({_NEEDS_AN_EXTRA!r}) and ".derive" not in m.name:
+                importlib.import_module(m.name)
+        from twbr_cli.cli import main
+        sys.argv = ["twbr"] + sys.argv[1:]
+        main()
+        """)
+    version = subprocess.run([sys.executable, "-c", code, "--version"], capture_output=True, text=True, timeout=120)
+    assert version.returncode == 0 and version.stdout.startswith("twbr "), version.stderr
+    usage = subprocess.run([sys.executable, "-c", code, "run"], capture_output=True, text=True, timeout=120)
+    assert usage.returncode == 2 and "Traceback" not in usage.stderr, usage.stderr
+
+
 def test_scheduler_without_dask_is_one_line_naming_the_extra(tmp_path: Path,
                                                              monkeypatch: pytest.MonkeyPatch) -> None:
     (tmp_path / "base.yaml").write_text(BASE, encoding="utf-8")

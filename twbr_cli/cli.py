@@ -26,10 +26,8 @@ from enum import Enum
 from pathlib import Path
 from typing import Annotated, Any
 
-import click
 import typer
 from typer.core import TyperGroup
-from typer.exceptions import TyperException
 
 from . import __version__
 from .errors import (
@@ -51,9 +49,14 @@ def _kept(text: str) -> None:
     _KEPT[:] = [text]
 
 
-#: What click and typer raise to end a command themselves (typer vendors its own click).
-_CLICK_OWN = (typer.Exit, typer.Abort, TyperException, click.exceptions.Exit, click.ClickException,
-              click.exceptions.Abort)
+#: What typer raises to end a command itself (usage errors, --help, typer.Exit), to let through
+#: as it raised it: typer's exceptions and those of the click it is built on. Since typer 0.26
+#: that is typer's own copy of click; before, the click package. Both are found through typer's
+#: public names, so twbr imports no click of its own: typer 0.26 and later do not install the
+#: click package (here it came with dask, and a plain ``pip install`` had no ``twbr`` at all).
+_CLICK_EXCEPTION = next(k for k in typer.BadParameter.__mro__ if k.__name__ == "ClickException")
+_CLICK_OWN = tuple(dict.fromkeys((typer.Exit, typer.Abort, getattr(typer, "TyperException", typer.Exit),
+                                  _CLICK_EXCEPTION)))
 
 
 #: The hold :func:`main` puts on Ctrl-C, SIGTERM and SIGHUP until a command starts (empty once
@@ -79,21 +82,21 @@ def _release_interrupts() -> None:
 class _OneErrorPath(TyperGroup):
     """Every command runs inside :meth:`invoke`: whatever it raises ends in one line and a code."""
 
-    def get_command(self, ctx: click.Context, cmd_name: str) -> Any:
+    def get_command(self, ctx: typer.Context, cmd_name: str) -> Any:
         """The command, which releases :func:`main`'s hold on the interrupts as it starts (its
         arguments converted; a group's, as it starts resolving its own command)."""
         cmd = super().get_command(ctx, cmd_name)
         if cmd is not None and not getattr(cmd, "_twbr_releases", False):
             invoke = cmd.invoke
 
-            def released(sub_ctx: click.Context) -> Any:
+            def released(sub_ctx: typer.Context) -> Any:
                 _release_interrupts()
                 return invoke(sub_ctx)
 
             cmd.invoke, cmd._twbr_releases = released, True
         return cmd
 
-    def invoke(self, ctx: click.Context) -> Any:
+    def invoke(self, ctx: typer.Context) -> Any:
         _KEPT.clear()
         try:
             return super().invoke(ctx)
@@ -135,7 +138,7 @@ def _say(line: str, prefix: str = "error: ") -> None:
     typer.echo(f"{prefix}{line}", err=True)
 
 
-def _debug(ctx: click.Context) -> bool:
+def _debug(ctx: typer.Context) -> bool:
     return bool(ctx.params.get("debug")) or os.environ.get("TWBR_DEBUG", "") not in ("", "0")
 
 
