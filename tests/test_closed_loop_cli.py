@@ -113,6 +113,7 @@ def test_a_shared_section_problem_is_one_line(tmp_path: Path) -> None:
     assert "9: controller.params.h: must be positive, got -1" in info.value.problems[0]
 
 
+@pytest.mark.slow  # (4-7 s: make test-all runs it)
 def test_run_writes_closed_loop_report(tmp_path: Path) -> None:
     out = tmp_path / "out"
     res = CliRunner().invoke(app, ["run", str(write(tmp_path)), "--out", str(out)])

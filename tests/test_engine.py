@@ -144,6 +144,7 @@ _ENTRY_PROBE = ("import sys, atexit\n"
                 "main()\n")
 
 
+@pytest.mark.slow  # (4-7 s: make test-all runs it)
 @needs_fork
 def test_twbr_run_runs_its_cases_on_the_engine_and_never_loads_numba(tmp_path: Path) -> None:
     """The CLI's own process, entered as the console script enters it: the engine's worker is
@@ -172,6 +173,7 @@ def test_twbr_run_runs_its_cases_on_the_engine_and_never_loads_numba(tmp_path: P
             == (tmp_path / "b" / "paper-open-loop" / "trajectory-MM.csv").read_bytes())
 
 
+@pytest.mark.slow  # (4-7 s: make test-all runs it)
 @needs_fork
 def test_a_failed_simulation_on_the_engine_is_the_in_process_failure(tmp_path: Path) -> None:
     """``twbr run`` as a user runs it (its own process, so the engine is used): a case whose

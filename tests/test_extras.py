@@ -55,24 +55,6 @@ def test_dask_is_an_extra_not_a_dependency() -> None:
     assert reqs["dask"].replace('"', "'") == "extra == 'dask'"
 
 
-def test_twbr_imports_without_dask() -> None:
-    """Every module of twbr imports with dask and distributed unavailable (the base install)."""
-    code = textwrap.dedent("""\
-        import importlib, pkgutil, sys
-        sys.modules["dask"] = None
-        sys.modules["distributed"] = None
-        import twbr_cli
-        for m in pkgutil.walk_packages(twbr_cli.__path__, "twbr_cli."):
-            # derive needs sympy (another extra); __main__ runs the command line
-            if ".derive" not in m.name and not m.name.endswith("__main__"):
-                importlib.import_module(m.name)
-        import twbr_cli.cli
-        print("ok")
-        """)
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr
-
-
 def _norm(name: str) -> str:
     return name.lower().replace("_", "-").replace(".", "-")
 

@@ -178,6 +178,7 @@ def test_sweep_failed_samples_are_data_unless_strict(tmp_path: Path, flags: list
     assert (tmp_path / "out" / "gains" / "index.html").exists()
 
 
+@pytest.mark.slow  # (4-7 s: make test-all runs it)
 def test_reproduce_paper_exits_3_when_a_study_fails(tmp_path: Path) -> None:
     folder = tmp_path / "scenarios"
     folder.mkdir()
