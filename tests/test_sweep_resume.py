@@ -15,11 +15,13 @@ import shutil
 import signal
 import subprocess
 import sys
+import textwrap
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+import test_sweep
 from typer.testing import CliRunner
 
 from twbr_cli.cli import app
@@ -31,15 +33,7 @@ from twbr_cli.run.executor import Executor, Interruptions, interrupted_by
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 
-BASE = """\
-name: base
-params: {base: eq14}
-initial_state: {x: 0, y: 0, theta: 0, gamma: pi/2, u: 4, theta_dot: pi/5, gamma_dot: pi/10}
-integration: {t_end: 0.5, sample_dt: 0.01}
-cases:
-  - id: MM
-    model: modified
-"""
+BASE = textwrap.dedent(test_sweep.BASE)  # (the sweeps' base scenario, as tests/test_sweep.py writes it)
 
 GRID = """\
 name: grid
