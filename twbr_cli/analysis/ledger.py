@@ -319,7 +319,8 @@ CLAIMS: tuple[Claim, ...] = (
           "\"These equations are identical to (14)\": Kane's and Lagrange's methods give the same equations",
           (DERIVE,), "the derivation, not a study", _derive,
           missing="checked by tests/test_derive.py::test_kane_equals_lagrange_equals_models_doc "
-                  "(not rerun here: no sympy or no derivation cache)"),
+                  "(not rerun here: it needs sympy, pip install 'twbr[derive]', and the derivation "
+                  "that twbr derive computes once and keeps)"),
     Claim("fig10-balance", "Sect. 3.4, Fig. 10",
           "\"the inclination angle of the robot is stable\" with either controller", (CLOSED,),
           "MM plant with the MM- and the CM-based controller (sgn as printed)", _balance, anchor="fig10"),
