@@ -42,7 +42,11 @@ def load_blas_wrappers() -> None:
     change.
 
     Does nothing when the module or ``scipy.linalg`` is loaded already, and leaves the usual
-    import to numba when anything here fails (scipy missing, another layout)."""
+    import to numba when anything here fails (scipy missing, another layout). One difference is
+    left: a ``scipy.linalg`` imported later has no ``cython_blas`` attribute. ``from scipy.linalg
+    import cython_blas`` and ``import scipy.linalg.cython_blas as m`` find the module all the
+    same; only the attribute itself (``scipy.linalg.cython_blas`` after a plain ``import``
+    statement) is missing, which nothing in twbr or numba uses."""
     if BLAS_WRAPPERS in sys.modules or "scipy.linalg" in sys.modules:
         return
     try:
