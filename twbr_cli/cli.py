@@ -50,13 +50,12 @@ def _kept(text: str) -> None:
 
 
 #: What typer raises to end a command itself (usage errors, --help, typer.Exit), to let through
-#: as it raised it: typer's exceptions and those of the click it is built on. Since typer 0.26
-#: that is typer's own copy of click; before, the click package. Both are found through typer's
-#: public names, so twbr imports no click of its own: typer 0.26 and later do not install the
-#: click package (here it came with dask, and a plain ``pip install`` had no ``twbr`` at all).
-_CLICK_EXCEPTION = next(k for k in typer.BadParameter.__mro__ if k.__name__ == "ClickException")
-_CLICK_OWN = tuple(dict.fromkeys((typer.Exit, typer.Abort, getattr(typer, "TyperException", typer.Exit),
-                                  _CLICK_EXCEPTION)))
+#: as it raised it: typer.Exit, typer.Abort and the ClickException of the click typer is built on
+#: (since typer 0.26 its own copy, before it the click package), found through typer's public
+#: BadParameter. twbr imports no click of its own: typer 0.26 and later do not install the click
+#: package (here it came with dask, and a plain ``pip install`` had no ``twbr`` at all).
+_CLICK_OWN = (typer.Exit, typer.Abort,
+              next(k for k in typer.BadParameter.__mro__ if k.__name__ == "ClickException"))
 
 
 #: The hold :func:`main` puts on Ctrl-C, SIGTERM and SIGHUP until a command starts (empty once
