@@ -153,6 +153,9 @@ def test_failed_closed_loop_check_exit_1(tmp_path: Path) -> None:
     res = CliRunner().invoke(app, ["run", str(write(tmp_path, mm_balanced="true")), "--out", str(out)])
     assert res.exit_code == 1, res.output
     assert "FAIL  MM-controller" in res.output and "balanced expected True" in res.output
+    # t_end 2 s: no tracking window, said in words (the metric is NaN; it was printed "nan rad/s")
+    assert "max |thetadot - thetadot_d| after 5 s not measured (t_end 2 s)" in res.output
+    assert "nan" not in res.output
     assert "FAILED: MM-controller" in (out / "cl-demo" / "index.html").read_text()
 
 

@@ -39,6 +39,7 @@ trajectory CSV adds :data:`CSV_EXTRA`; the page is
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -401,11 +402,13 @@ class ClosedLoop(CaseKind):
         m = result.metrics
         ctl = result.case.controller
         law = "LQR on " if ctl.law == "lqr" else ""
+        tracking = m["max_abs_theta_dot_error"]
+        tracked = (f"= {tracking:.3g} rad/s" if math.isfinite(tracking) or result.case.settings.t_end > TRACKING_FROM
+                   else f"not measured (t_end {result.case.settings.t_end:g} s)")
         return (f"{result.case_id:<12} plant {result.model.short}, controller {law}"
                 f"{ctl.model.short}  "
                 f"final |gamma| = {m['final_abs_gamma']:.2e} rad, "
-                f"max |thetadot - thetadot_d| after {TRACKING_FROM:g} s = "
-                f"{m['max_abs_theta_dot_error']:.3g} rad/s, "
+                f"max |thetadot - thetadot_d| after {TRACKING_FROM:g} s {tracked}, "
                 f"work-energy residual = {m['work_energy_residual']:.2e} J")
 
     def load_report(self) -> None:
