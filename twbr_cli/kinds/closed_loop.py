@@ -402,9 +402,9 @@ class ClosedLoop(CaseKind):
         m = result.metrics
         ctl = result.case.controller
         law = "LQR on " if ctl.law == "lqr" else ""
-        tracking = m["max_abs_theta_dot_error"]
-        tracked = (f"= {tracking:.3g} rad/s" if math.isfinite(tracking) or result.case.settings.t_end > TRACKING_FROM
-                   else f"not measured (t_end {result.case.settings.t_end:g} s)")
+        tracking, t_end = m["max_abs_theta_dot_error"], result.case.settings.t_end
+        tracked = (f"= {tracking:.3g} rad/s" if math.isfinite(tracking) or t_end > TRACKING_FROM
+                   else f"not measured (t_end {t_end:g} s)")
         return (f"{result.case_id:<12} plant {result.model.short}, controller {law}"
                 f"{ctl.model.short}  "
                 f"final |gamma| = {m['final_abs_gamma']:.2e} rad, "
