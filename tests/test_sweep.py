@@ -398,6 +398,18 @@ def test_closed_loop_report_counts_outcomes(folder: Path, monkeypatch: pytest.Mo
     assert "Red means only that |gamma| is not yet inside 0.01 rad" in html
 
 
+def test_scatter_of_a_table_without_outcomes_has_no_empty_legend() -> None:
+    """An open-loop sweep's table has no outcome: its scatter names nothing, so it draws no
+    legend (matplotlib warned "No artists with labels found" on the user's terminal)."""
+    from twbr_cli.report.sweep import scatter
+
+    table = {"initial_state.u": np.array([0.0, 2.0, 4.0]), "energy_max_rel_drift": np.array([1e-9, 1e-3, 2e-2])}
+    assert scatter(table, "initial_state.u", "energy_max_rel_drift", logy=True).axes[0].get_legend() is None
+    table["outcome"] = np.array([0.0, 3.0, 3.0])
+    legend = scatter(table, "initial_state.u", "energy_max_rel_drift").axes[0].get_legend()
+    assert [t.get_text() for t in legend.get_texts()] == ["lost (1)", "offset (0)", "recovering (0)", "balanced (2)"]
+
+
 def test_heatmap_axis_over_decades_is_logarithmic() -> None:
     from twbr_cli.report.sweep import heatmap
 

@@ -99,7 +99,8 @@ def scatter(table: dict[str, np.ndarray], x: str, y: str, logy: bool = False) ->
     ax.set_xlabel(label(x))
     ax.set_ylabel(label(y))
     ax.grid(alpha=0.3, which="both")
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=3, frameon=False, fontsize="small")
+    if ax.get_legend_handles_labels()[0]:  # (an open-loop table: no outcome, nothing to name)
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=3, frameon=False, fontsize="small")
     return fig
 
 
