@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
+import json
 import re
 import textwrap
 from pathlib import Path
@@ -77,6 +79,8 @@ def test_grid_sweep_writes_csv_and_report(folder: Path) -> None:
         assert r["passed"] == expected or float(r["initial_state.gamma"]) == 0.0
     html = (folder / "out" / "grid" / "index.html").read_text()
     assert html.count("data:image/png;base64,") == 3
+    assert "path <code>batch</code> (fixed-step RK4, h = 0.001 s; backend auto);" in html  # no control period
+    assert "A cell holds" not in html  # one sample a cell: the map shows every sample
     assert not list((folder / "out").glob(".grid*")), "partial and temporary folders are removed"
 
 
@@ -287,6 +291,23 @@ def test_closed_loop_sweep_varies_controller_separately(
         x0[3] = float(r["initial_state.gamma"])
         direct = batch.simulate_closed_loop_batch("MM", base.params, x0, cfg, 1.0)
         assert float(r["final_abs_gamma"]) == direct.metrics["final_abs_gamma"][0]
+    # the RK4 steps count each sample at its own rate: 16 samples at 500 Hz, 16 at 1 kHz, 1 s each
+    summary = json.loads((folder / "out" / "cl" / "summary.json").read_text())
+    assert summary["rk4_steps"] == 16 * 500 + 16 * 1000
+    html = (folder / "out" / "cl" / "index.html").read_text()
+    assert "path <code>batch</code> (fixed-step RK4, 1 step per control period (1/rate_hz, varied), " in html
+
+
+def test_sweep_pages_say_the_batch_scheme_of_their_kind() -> None:
+    from twbr_cli.kinds import kind_of
+
+    cl = _closed_loop_base()
+    assert kind_of(cl).sweep_scheme(cl, 1e-3, 2, ("initial_state.gamma",)) == (
+        "fixed-step RK4, 2 steps of h = 0.0005 s per control period of 0.001 s, torques held")
+    assert kind_of(cl).sweep_rk4_steps(cl, 3.0, 1e-3, 2, {"initial_state.gamma": np.zeros(5)}) == 5 * 3000 * 2
+    ol = dataclasses.replace(cl, kind="open_loop", controller=None)
+    assert kind_of(ol).sweep_scheme(ol, 2e-3, 1, ()) == "fixed-step RK4, h = 0.002 s"
+    assert kind_of(ol).sweep_rk4_steps(ol, 3.0, 2e-3, 1, {"model": np.array(["modified"] * 4)}) == 4 * 1500
 
 
 @pytest.mark.slow
@@ -396,6 +417,20 @@ def test_closed_loop_report_counts_outcomes(folder: Path, monkeypatch: pytest.Mo
     for name, n in counts.items():
         assert f'<code>{name}</code></td><td class="num">{n}</td>' in html
     assert "Red means only that |gamma| is not yet inside 0.01 rad" in html
+
+
+def test_a_heatmap_of_two_of_three_varied_columns_says_what_else_its_cells_hold() -> None:
+    from twbr_cli.report.sweep import heatmap_maker
+
+    table = {"a": np.repeat([0.0, 1.0], 4), "b": np.tile([0.0, 0.0, 1.0, 1.0], 2),
+             "model": np.array(["modified", "conventional"] * 4, dtype=object), "energy_max_rel_drift": np.arange(1.0, 9.0)}
+    _, notes = heatmap_maker(table, "a", "b", "energy_max_rel_drift", bins=10_000, others=("model",))
+    assert "A cell holds up to 2 samples, which differ also in model." in notes
+    _, notes = heatmap_maker(table, "a", "model", "energy_max_rel_drift", bins=10_000, others=("b",))
+    assert "A cell holds up to 2 samples, which differ also in b." in notes
+    many = ("c1", "c2", "c3", "c4", "c5")
+    _, notes = heatmap_maker(table, "a", "b", "energy_max_rel_drift", bins=10_000, others=many)
+    assert "A cell holds up to 2 samples, which differ also in c1, c2, c3 and 2 more columns." in notes
 
 
 def test_scatter_of_a_table_without_outcomes_has_no_empty_legend() -> None:

@@ -379,9 +379,16 @@ class CaseKind:
     def sweep_warm_up(self, case: Case, dt: float, backend: str) -> None:
         """Compile the batch kernels once, in this process, before workers fork."""
 
-    def sweep_rk4_steps(self, case: Case, t_end: float, dt: float, substeps: int) -> int:
-        """RK4 steps of one batch case (for the rate the terminal shows)."""
-        return int(round(t_end / dt))
+    def sweep_rk4_steps(self, case: Case, t_end: float, dt: float, substeps: int,
+                        values: dict[str, np.ndarray]) -> int:
+        """RK4 steps of the batch cases of ``values`` (a chunk's varied columns, a row a case),
+        for the rate the terminal and the page show."""
+        return int(round(t_end / dt)) * len(next(iter(values.values())))
+
+    def sweep_scheme(self, case: Case, dt: float, substeps: int, varied: tuple[str, ...]) -> str:
+        """The batch path's integration scheme, in words (the sweep page's outcome section);
+        ``varied``: the sweep's varied keys."""
+        return f"fixed-step RK4, h = {dt:g} s"
 
     def sweep_summary(self, table: dict[str, np.ndarray]) -> dict[str, Any]:
         """Entries this kind adds to a sweep's ``summary.json``."""

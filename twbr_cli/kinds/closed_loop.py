@@ -510,8 +510,19 @@ class ClosedLoop(CaseKind):
         batch.simulate_closed_loop_batch(case.model, case.params, case.x0[:, None], case.controller,
                                          2.0 / float(case.controller.rate_hz), 1, backend)
 
-    def sweep_rk4_steps(self, case: Case, t_end: float, dt: float, substeps: int) -> int:
-        return int(round(t_end * float(case.controller.rate_hz))) * substeps
+    def sweep_rk4_steps(self, case: Case, t_end: float, dt: float, substeps: int,
+                        values: dict[str, np.ndarray]) -> int:
+        n = len(next(iter(values.values())))
+        rates = np.asarray(values.get(_RATE, np.full(n, float(case.controller.rate_hz))), float)
+        return int(np.sum(np.round(t_end * rates))) * substeps
+
+    def sweep_scheme(self, case: Case, dt: float, substeps: int, varied: tuple[str, ...]) -> str:
+        steps = f"{substeps} step{'s' if substeps != 1 else ''}"
+        if _RATE in varied:
+            return f"fixed-step RK4, {steps} per control period (1/rate_hz, varied), torques held"
+        period = 1.0 / float(case.controller.rate_hz)
+        return (f"fixed-step RK4, {steps} of h = {period / substeps:g} s per control period of {period:g} s, "
+                "torques held")
 
     def sweep_summary(self, table: dict[str, np.ndarray]) -> dict[str, Any]:
         if "outcome" not in table:
@@ -527,3 +538,5 @@ _CONTROLLER_FIELDS = tuple(dict.fromkeys(
 _GAIN_FIELDS = tuple(f.name for f in dataclasses.fields(Gains))
 
 CLOSED_LOOP = ClosedLoop()
+#: The sweep key of the control rate (the closed loop's step count and period depend on it).
+_RATE = "controller.rate_hz"

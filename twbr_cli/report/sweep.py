@@ -140,11 +140,13 @@ def heatmap(table: dict[str, np.ndarray], x: str, y: str, value: str, bins: int 
 
 
 def heatmap_maker(table: dict[str, np.ndarray], x: str, y: str, value: str, bins: int = 25,
-                  mark: tuple[float, float] | None = None,
-                  t_end: float | None = None) -> tuple[Callable[[], Figure], list[str]]:
+                  mark: tuple[float, float] | None = None, t_end: float | None = None,
+                  others: tuple[str, ...] = ()) -> tuple[Callable[[], Figure], list[str]]:
     """:func:`heatmap` in two steps: the cells are computed now, and returned with the caption's
     sentences and the function that draws the figure from them (``make() -> Figure``, which a
-    figure worker can call: :func:`twbr_cli.report.figures.draw`)."""
+    figure worker can call: :func:`twbr_cli.report.figures.draw`). ``others``: the sweep's
+    other varied columns; where a cell holds several samples the caption says they differ in
+    those too (a grid over three columns mapped on two of them)."""
     labels: dict[str, list[str]] = {}
 
     def axis(k: str) -> np.ndarray:
@@ -200,6 +202,9 @@ def heatmap_maker(table: dict[str, np.ndarray], x: str, y: str, value: str, bins
         if scale == "log":
             notes.append(f"Log colour scale: the finite values of {value} span {lo:.2g} .. {hi:.2g} "
                          f"({math.log10(hi / lo):.1f} decades).")
+    if others and samples.max() > 1:
+        shown = ", ".join(others[:3]) + (f" and {len(others) - 3} more columns" if len(others) > 3 else "")
+        notes.append(f"A cell holds up to {int(samples.max())} samples, which differ also in {shown}.")
     empty = (samples > 0) & (count == 0)
     n_nonfinite = int(np.sum(~ok))
 
@@ -345,26 +350,28 @@ def _sliding_gains(controller: Any) -> dict[str, float | None]:
 
 def render_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepResult,
                   compared: dict[str, np.ndarray] | None = None,
-                  meanwhile: Callable[[], None] | None = None) -> str:
+                  meanwhile: Callable[[], None] | None = None, scheme: str = "fixed-step RK4") -> str:
     """The sweep's ``index.html``; with ``compared`` (the ``compare:`` sweep's results table) each
     heatmap is drawn beside the compared sweep's map of the same value. ``meanwhile()``, when
-    given, is called once the figures are drawing (the CSV is written then)."""
+    given, is called once the figures are drawing (the CSV is written then). ``scheme``: the
+    batch path's integration in words (the case kind's ``sweep_scheme``)."""
     t_end = spec.simulation.t_end or spec.base.settings.t_end
     figures: list[dict[str, Any]] = []
     for h in spec.report.get("heatmaps", []):
         # a grid sweep: one cell per grid point unless bins are given
         # the cells and captions computed here, the figures built and drawn by the figure workers
         bins = h.get("bins", 10_000 if spec.grid_shape else 25)
+        others = tuple(k for k in spec.samples if k not in (h["x"], h["y"]))
         make, notes = heatmap_maker(table, h["x"], h["y"], h["value"], bins,
                                     mark=_base_point(result, h["x"], h["y"]),
-                                    t_end=t_end if "outcome" in table else None)
+                                    t_end=t_end if "outcome" in table else None, others=others)
         entry = {"title": f"{name(h['value'])} over {name(h['x'])} and {name(h['y'])}",
                  "short": f"map of {h['value']}", "src": draw(make), "rows": None,
                  "notes": " ".join(notes), "compare_src": None}
         if compared is not None and spec.compare is not None and h["value"] in compared:
             other, other_notes = heatmap_maker(compared, h["x"], h["y"], h["value"], bins,
                                                mark=_base_point(result, h["x"], h["y"]),
-                                               t_end=t_end if "outcome" in compared else None)
+                                               t_end=t_end if "outcome" in compared else None, others=others)
             entry.update(compare_src=draw(other), compare_name=spec.compare.name,
                          compare_notes=" ".join(other_notes))
         figures.append(entry)
@@ -440,4 +447,5 @@ def render_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepRe
         rate=(result.n_passed / spec.n_samples if spec.n_samples else 0),
         grid=" x ".join(str(s) for s in spec.grid_shape) if spec.grid_shape else None,
         html=html, diverged=diverged, diverged_above=DIVERGED_ABOVE, comparison=comparison,
+        scheme=scheme,
     )

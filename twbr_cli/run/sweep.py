@@ -286,10 +286,11 @@ def _result(spec: SweepSpec, chunks: list[Chunk], done: dict[int, dict[str, np.n
     steps = 0
     if spec.simulation.path == "batch":
         t_end = spec.simulation.t_end or spec.base.settings.t_end
-        steps = kind_of(spec.base).sweep_rk4_steps(spec.base, t_end, spec.simulation.dt,
-                                                   spec.simulation.substeps)
+        kind = kind_of(spec.base)
         # only the cases computed in this run (resumed chunks cost nothing now)
-        steps *= sum(_rows(c) for c in chunks if c.index not in resumed)
+        sim = spec.simulation
+        steps = sum(kind.sweep_rk4_steps(spec.base, t_end, sim.dt, sim.substeps, c.values)
+                    for c in chunks if c.index not in resumed)
     result = SweepResult(spec.name, folder, spec.n_samples, int(np.sum(passed == 1.0)),
                          int(np.sum(table["failed"])), len(resumed), seconds, steps, list(table),
                          base_values=_base_values(spec))
@@ -403,7 +404,9 @@ def _write_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepRe
         waits.append(written_meanwhile(lambda: write_csv(tmp / "results.csv", table), "twbr-csv"))
 
     try:
-        html = render_report(spec, table, result, compared, meanwhile=write_meanwhile)
+        scheme = kind_of(spec.base).sweep_scheme(spec.base, spec.simulation.dt, spec.simulation.substeps,
+                                                 spec.varied)
+        html = render_report(spec, table, result, compared, meanwhile=write_meanwhile, scheme=scheme)
     finally:
         if waits:
             waits[0]()
