@@ -1,13 +1,23 @@
 """What every report page shares: the one jinja environment (templates are package data in
 ``twbr_cli/report/templates``, autoescape on, undefined names are errors), its number filters,
 the stylesheet, the versions and time stamp of a run, and the sentences shared by study pages.
+
+Compiled templates are kept on disk (:class:`TemplateCache`, jinja's bytecode cache, in
+``$XDG_CACHE_HOME/twbr/templates``, default ``~/.cache/twbr/templates``): jinja compiles a
+template to Python source and byte code in each process that renders it, 0.1-0.3 CPU s for a
+page's templates, and a page is rendered once its figures are in, on the critical path. Kept,
+a template loads in a few milliseconds. An entry is keyed by the template's name and file and
+checked against the SHA-1 of its source, so an edited template is compiled again.
+``TWBR_NO_CACHE=1`` turns the cache off (as for the derivation's).
 """
 
 from __future__ import annotations
 
 import datetime as _dt
 import math
+import os
 import platform
+from pathlib import Path
 from typing import Any
 
 import jinja2
@@ -16,12 +26,51 @@ import numpy as np
 from .. import __version__
 from ..records import ScenarioResult
 
+
+class TemplateCache(jinja2.FileSystemBytecodeCache):
+    """Jinja's file-system bytecode cache that never fails a page: a folder that cannot be made
+    or written, or an entry that cannot be read (truncated, foreign), is a cache miss, and
+    the template is compiled as without a cache. Entries are written to a temporary file and
+    renamed (jinja's own), so concurrent processes never read half an entry."""
+
+    def __init__(self, directory: Path) -> None:
+        super().__init__(str(directory))
+        self._made = directory.is_dir()
+
+    def load_bytecode(self, bucket: jinja2.bccache.Bucket) -> None:
+        try:
+            super().load_bytecode(bucket)
+        except Exception:  # noqa: BLE001 - whatever the file holds, it is only a cache
+            bucket.reset()
+
+    def dump_bytecode(self, bucket: jinja2.bccache.Bucket) -> None:
+        try:
+            if not self._made:
+                Path(self.directory).mkdir(parents=True, exist_ok=True)
+                self._made = True
+            super().dump_bytecode(bucket)
+        except OSError:
+            pass
+
+
+def template_cache() -> TemplateCache | None:
+    """The cache of compiled templates (module docstring), or None with ``TWBR_NO_CACHE`` set."""
+    if os.environ.get("TWBR_NO_CACHE"):
+        return None
+    try:
+        base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    except RuntimeError:  # no home folder to be found: no cache
+        return None
+    return TemplateCache(base / "twbr" / "templates")
+
+
 ENV = jinja2.Environment(
     loader=jinja2.PackageLoader("twbr_cli.report", "templates"),
     autoescape=jinja2.select_autoescape(["html", "xml"], default_for_string=True),
     undefined=jinja2.StrictUndefined,
     trim_blocks=True,
     lstrip_blocks=True,
+    bytecode_cache=template_cache(),
 )
 
 
