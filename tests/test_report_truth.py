@@ -68,6 +68,16 @@ def test_user_study_page_has_none_of_the_papers_sections(tmp_path: Path) -> None
     assert "cusp" in prose and "not a smooth curve such as a circle" in prose
     assert "MM is driven (tau1 = 0.1 N m, tau2 = -0.1 N m): the motors do work" in prose
     assert "No checks declared" in prose
+    assert 'id="fig5-zoom"' in html and "over the first 5 s</b>" in html  # 20 s: close-ups of its start
+
+
+def test_a_run_no_longer_than_a_close_up_gets_none(tmp_path: Path) -> None:
+    """A close-up of the first 10 s (Fig. 5) or 5 s (the contact forces) of a 4 s run would only
+    repeat the whole run (titled "first 10 s"): the page leaves them out and says what it shows."""
+    html = _page(tmp_path, USER.replace("t_end: 20", "t_end: 4"))
+    assert 'id="fig5-zoom"' not in html and "over the first" not in html
+    assert "over the whole run</b>, one panel a case (the dashed red line marks" in html
+    assert not _dangling(html)
 
 
 @pytest.mark.slow

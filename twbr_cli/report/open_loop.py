@@ -133,16 +133,19 @@ def render_open_loop(
     driven = [c for c in result.cases if c.failure is None and c.metrics.get("work_final") is not None
               and _torque_words(c.case)[2]]
     cases = result.cases
+    # a close-up of the first seconds only where some case runs longer: else it repeats the whole run
+    span = max(float(c.t[-1] - c.t[0]) for c in cases)
     # all submitted, then collected: built and drawn on the figure pool's workers, the costliest
     # (Fig. 5's nine panels) first
     pending = {
         "fig5": figures.draw(lambda: figures.fig5_panels(cases), fig_format),
         "torques": figures.draw(lambda: figures.torque_figure(driven), fig_format) if driven else "",
         "fig4": figures.draw(lambda: figures.fig4_path(cases), fig_format),
-        "fig5_zoom": figures.draw(lambda: figures.fig5_zoom(cases), fig_format),
+        "fig5_zoom": figures.draw(lambda: figures.fig5_zoom(cases), fig_format) if span > figures.ZOOM_S else "",
         "fig6": figures.draw(lambda: figures.fig6_energy(cases), fig_format),
         "contact": figures.draw(lambda: figures.contact_figure(cases), fig_format),
-        "contact_zoom": figures.draw(lambda: figures.contact_figure(cases, t_max=CONTACT_ZOOM_S), fig_format),
+        "contact_zoom": (figures.draw(lambda: figures.contact_figure(cases, t_max=CONTACT_ZOOM_S), fig_format)
+                         if span > CONTACT_ZOOM_S else ""),
     }
     figures.start_drawing()  # the rest of the page is computed while they draw
     s = result.scenario
