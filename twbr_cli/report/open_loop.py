@@ -141,7 +141,8 @@ def render_open_loop(
         "fig5": figures.draw(lambda: figures.fig5_panels(cases), fig_format),
         "torques": figures.draw(lambda: figures.torque_figure(driven), fig_format) if driven else "",
         "fig4": figures.draw(lambda: figures.fig4_path(cases), fig_format),
-        "fig5_zoom": figures.draw(lambda: figures.fig5_zoom(cases), fig_format) if span > figures.ZOOM_S else "",
+        "fig5_zoom": (figures.draw(lambda: figures.fig5_zoom(cases), fig_format)
+                      if span > figures.ZOOM_S else ""),
         "fig6": figures.draw(lambda: figures.fig6_energy(cases), fig_format),
         "contact": figures.draw(lambda: figures.contact_figure(cases), fig_format),
         "contact_zoom": (figures.draw(lambda: figures.contact_figure(cases, t_max=CONTACT_ZOOM_S), fig_format)
