@@ -145,8 +145,8 @@ def test_report_contents(tmp_path: Path) -> None:
                    "hypothesis", "Errata", "wheel-spin-inertia", "initial-potential-energy", "numpy", "scipy",
                    "gamma: pi/2", "Checks: all passed (2 cases)", "Whether the paper reproduces is a separate question"):
         assert needle in html, needle
-    # Figs. 4, 5 (whole run and its first seconds), 6 and the normal forces (close-up, whole run)
-    assert html.count("data:image/png;base64,") == 6
+    # Figs. 4, 5, 6 and the normal forces; a 2 s run gets no close-ups of its first 10 s and 5 s
+    assert html.count("data:image/png;base64,") == 4
     assert "Wheel contact" in html and "no-lift assumption" in html
     assert "http://" not in html and "https://" not in html  # opens from disk, no network
     from twbr_cli.analysis import errata
