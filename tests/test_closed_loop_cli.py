@@ -209,3 +209,18 @@ cases:
 """
     s = parse_scenario(text)
     assert s.cases[0].kind == "open_loop" and s.cases[0].controller is None
+
+
+def test_a_run_shorter_than_the_chatter_close_up_titles_it_by_its_length(tmp_path: Path) -> None:
+    """The torque and sliding figures' lower row shows the first 2 s; of a 1 s run it shows the
+    whole run and says "first 1 s" (not "first 2 s")."""
+    from twbr_cli.report import figures_closed
+    from twbr_cli.run.scenario import run_scenario
+
+    text = SCENARIO.replace("{mm_balanced}", "false").replace("t_end: 2", "t_end: 1")
+    cases = run_scenario(parse_scenario(text, "cl.yaml")).cases
+    assert figures_closed.chatter_zoom(cases) == 1.0
+    titles = [ax.get_title(loc="left") for ax in figures_closed.fig_torques(cases).axes]
+    assert titles[2:] == ["(c) τ1 (wheel 1, left), first 1 s", "(d) τ2 (wheel 2, right), first 1 s"]
+    long = run_scenario(parse_scenario(text.replace("t_end: 1", "t_end: 3"), "cl.yaml")).cases
+    assert figures_closed.chatter_zoom(long) == figures_closed.CHATTER_ZOOM_S

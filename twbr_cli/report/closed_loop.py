@@ -29,7 +29,7 @@ from ..dynamics.state import STATE_LABELS, STATE_UNITS, Idx
 from ..sim.metrics import GAMMA_TOL, TRACKING_FROM
 from .common import contact_sentence, generated, render_page, stylesheet, versions
 from .figures import collect, draw, start_drawing
-from .figures_closed import CHATTER_ZOOM_S, DRAW_ORDER, FIGURES, RESIDUAL_FLOOR, styles
+from .figures_closed import DRAW_ORDER, FIGURES, RESIDUAL_FLOOR, chatter_zoom, styles
 from .lqr import lqr_context, lqr_rows
 from .player import player_html
 
@@ -191,7 +191,7 @@ def render_closed_loop(
         gamma_tol=GAMMA_TOL,
         tracking_from=TRACKING_FROM,
         residual_floor=RESIDUAL_FLOOR,
-        chatter_zoom=CHATTER_ZOOM_S,
+        chatter_zoom=chatter_zoom(cases),
         contact_sentence=contact_sentence(result),
         paper=s.paper_declared,
         claims=[c for c in CLAIMS if c.id in s.claims],

@@ -35,6 +35,13 @@ RESIDUAL_FLOOR = 1e-14
 CHATTER_ZOOM_S = 2.0
 
 
+def chatter_zoom(results: Sequence[Any]) -> float:
+    """The span of the chatter figures' close-up row [s]: :data:`CHATTER_ZOOM_S`, or the whole
+    run when no case runs longer (a 1 s run's row is "first 1 s", not "first 2 s")."""
+    span = max(float(r.trajectory.t[-1] - r.trajectory.t[0]) for r in results)
+    return min(CHATTER_ZOOM_S, span) if span > 0 else CHATTER_ZOOM_S  # (0: every case failed at its start)
+
+
 #: LQR cases' colours (by the controller's model), apart from the sliding-mode cases' model colours.
 LQR_COLOURS: dict[Model, str] = {Model.MODIFIED: "#6a3d9a", Model.CONVENTIONAL: "#b15928"}
 
@@ -174,6 +181,7 @@ def _chatter_figure(results: Sequence[Any], keys: Sequence[str], ylabels: dict[s
     """Whole run (envelope and moving mean) on the top row; the first seconds below. With
     ``law``, only the cases of that control law are drawn (in the colours of the whole study)."""
     n = len(keys)
+    zoom = chatter_zoom(results)
     fig = _new(WIDE, height)
     axes = fig.subplots(2, n, squeeze=False)
     n_col = columns(fig, n)
@@ -181,7 +189,7 @@ def _chatter_figure(results: Sequence[Any], keys: Sequence[str], ylabels: dict[s
         if law is not None and law_of(r) != law:
             continue
         tr, ex = r.trajectory, r.trajectory.extra
-        early = tr.t <= tr.t[0] + CHATTER_ZOOM_S
+        early = tr.t <= tr.t[0] + zoom
         for j, key in enumerate(keys):
             lo, hi = ex.get(f"{key}_lo"), ex.get(f"{key}_hi")
             chatter_band(axes[0, j], tr.t, ex[key], lo, hi, n_col, st["label"], st["color"], st["linestyle"],
@@ -191,7 +199,7 @@ def _chatter_figure(results: Sequence[Any], keys: Sequence[str], ylabels: dict[s
                 ax.fill_between(tr.t[early], lo[early], hi[early], color=st["color"], alpha=0.2, linewidth=0)
             ax.plot(tr.t[early], ex[key][early], linewidth=0.8, color=st["color"], linestyle=st["linestyle"])
     for j, key in enumerate(keys):
-        for row, when in ((0, "whole run"), (1, f"first {CHATTER_ZOOM_S:g} s")):
+        for row, when in ((0, "whole run"), (1, f"first {zoom:g} s")):
             ax = axes[row, j]
             ax.set_xlabel("t [s]")
             ax.set_ylabel(ylabels[key])
