@@ -211,6 +211,11 @@ BAD_BASE = BASE.replace("params: {base: eq14}", "params: {base: eq14, m_ch: -1, 
         (RANDOM.replace("seed: 11", "seed: -1").replace("uniform: [0, 2]", "uniform: [2, 0]"),
          ["bad.yaml:6: random.seed: must be a whole number >= 0, got int (-1)",
           "bad.yaml:9: random.vary.initial_state.u.uniform: low must not exceed high"]),
+        # values the case refuses, at their key (they were internal errors once the sweep ran)
+        (GRID.replace("model: [modified, conventional]", "params.h: [0.2, -0.1]"),
+         ["bad.yaml:7: grid.params.h: parameter h must be positive, got -0.1"]),
+        (RANDOM.replace("size: {uniform: [0, 0.3]}", "size: {uniform: [0, 3]}"),
+         ["bad.yaml:13: random.relative_errors.keys[0]: parameter m_ch must be positive, got -"]),
     ],
 )
 def test_bad_sweep_files_exit_2_and_write_nothing(folder: Path, text: str, messages: list[str]) -> None:
@@ -350,6 +355,21 @@ def test_closed_loop_periods_are_checked(folder: Path, monkeypatch: pytest.Monke
     with pytest.raises(InputError, match="cl.yaml:4: simulation.t_end: t_end = 1 s is not a whole number of "
                                          "control periods at 300.5 Hz"):
         config_sweep.load_sweep(write(folder, "cl.yaml", text))
+
+
+def test_controller_values_the_controller_refuses_are_the_files_errors(
+    folder: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A boundary layer or torque limit of 0 (a controller takes neither: null is sgn, or no
+    limit) was an internal error of the batch and single paths; now it is a line of the file."""
+    monkeypatch.setattr(config_sweep, "_load_base", lambda path, case: (_closed_loop_base(), "closed"))
+    text = CLOSED.replace("controller.gains.k2: [2.0, 4.0]", "controller.boundary_layer: [0, 0.05]").replace(
+        "controller.params.m_ch: [3.0, 5.0]", "controller.torque_limit: [5, 0]")
+    with pytest.raises(InputError) as err:
+        config_sweep.load_sweep(write(folder, "cl.yaml", text))
+    assert str(err.value).splitlines() == [
+        f"{folder}/cl.yaml:6: grid.controller.torque_limit: torque_limit must be positive or None, got 0.0",
+        f"{folder}/cl.yaml:7: grid.controller.boundary_layer: boundary_layer must be positive or None, got 0.0"]
 
 
 @pytest.mark.slow  # 4-6 s of CPU: make test-all (CI) runs it, make test leaves it out

@@ -66,7 +66,7 @@ import numpy as np
 from ..dynamics.params import PARAM_KEYS
 from ..dynamics.state import STATE_LABELS, Idx
 from ..errors import InputError
-from ..kinds import kind_of
+from ..kinds import apply_values, kind_of
 from ..kinds.base import NAME_DOC, read_name
 from ..records import Case, Simulation, SweepSpec
 from ..schema.limits import forced
@@ -424,6 +424,7 @@ def parse_sweep(text: str, source: str, folder: Path) -> SweepSpec:
                     problems.add(e[key], e[key].path, f"unknown metric {entry[key]!r}")
         _check_periods(base, simulation, samples, problems, top, sim_nodes, key_nodes)
         _check_work(base, simulation, samples, problems, top, sim_nodes)
+        _check_values(base, samples, varied, problems, key_nodes, top)
     if simulation.path == "batch":
         for k in varied:
             if k.startswith("integration."):
@@ -542,6 +543,31 @@ def _check_periods(base: Case, sim: Simulation, samples: dict[str, np.ndarray], 
         else:
             node, where = top["base"], "base"
         problems.add(node, where, message.replace("{what}", what))
+
+
+#: A varied column of more values than this is checked at its extremes only (:func:`_check_values`).
+_CHECK_EVERY_VALUE = 64
+
+
+def _check_values(base: Case, samples: dict[str, np.ndarray], varied: list[str], problems: Problems,
+                  key_nodes: dict[str, Node], top: dict[str, Node]) -> None:
+    """Each varied key's values, set on the base case alone, as the case's own constructors take
+    them: a value they refuse (a mass that is not positive, a torque limit or a boundary layer of
+    0) is an error of this file, at its key, not a failed sweep later. A column of up to
+    :data:`_CHECK_EVERY_VALUE` values (a grid's) is checked value by value, a longer one (random
+    samples) at its least and greatest value: every such check is a bound."""
+    for key in varied:
+        column = samples.get(key)
+        if column is None or column.dtype == object:  # (models: names, checked as they are read)
+            continue
+        values = np.unique(column) if column.size <= _CHECK_EVERY_VALUE else (column.min(), column.max())
+        for value in values:
+            try:
+                apply_values(base, {key: float(value)})
+            except ValueError as err:
+                node = key_nodes.get(key, top.get("grid", top.get("random")))
+                problems.add(node, node.path if key in key_nodes else key, str(err))
+                break
 
 
 def _check_work(base: Case, sim: Simulation, samples: dict[str, np.ndarray], problems: Problems,

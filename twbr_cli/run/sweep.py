@@ -22,9 +22,9 @@ import numpy as np
 
 from ..config.sweep import SCALAR_PER_BATCH, base_value, load_sweep
 from ..dynamics import models
-from ..dynamics.state import STATE_LABELS, Idx
+from ..dynamics.state import STATE_LABELS
 from ..errors import InputError, Interrupted, TwbrError
-from ..kinds import kind_of
+from ..kinds import apply_values, kind_of
 from ..records import Case, Simulation, SweepResult, SweepSpec
 from ..sim.jit import compiling
 from ..sim.settings import SimulationError
@@ -45,31 +45,6 @@ class Chunk:
     simulation: Simulation
     values: dict[str, np.ndarray]  # varied key -> (n,)
     start: int = 0  # the first case's place in the sweep's sample list
-
-
-def _apply(base: Case, values: dict[str, Any]) -> Case:
-    """The base case with the varied keys set (scalars, or arrays (n,) for a batch)."""
-    params = {k: v for k, v in values.items() if k.startswith("params.")}
-    n = max((np.size(v) for v in values.values()), default=1)
-    x0 = base.x0.copy()
-    if any(k.startswith("initial_state.") for k in values):
-        if any(np.ndim(v) for v in values.values()):
-            x0 = np.repeat(base.x0[:, None], n, axis=1)
-        for k, v in values.items():
-            if k.startswith("initial_state."):
-                x0[Idx[k.partition(".")[2]]] = v
-    settings = base.settings
-    sk = {k.partition(".")[2]: (v if isinstance(v, str) else float(v)) for k, v in values.items()
-          if k.startswith("integration.")}
-    if sk:
-        settings = dataclasses.replace(settings, **sk)
-    model = base.model
-    if "model" in values:
-        model = values["model"]  # a str, or an array of coupling factors for batches
-    tau = (values.get("tau1", base.tau[0]), values.get("tau2", base.tau[1]))
-    plant = base.params.replace(**{k.partition(".")[2]: v for k, v in params.items()})
-    case = dataclasses.replace(base, model=model, params=plant, x0=x0, settings=settings, tau=tau)
-    return kind_of(base).sweep_apply(case, values)
 
 
 def _batch_values(values: dict[str, np.ndarray]) -> dict[str, Any]:
@@ -95,7 +70,7 @@ def run_chunk(chunk: Chunk) -> dict[str, np.ndarray]:
     if sim.path == "single":
         rows: list[dict[str, float]] = []
         for j in range(n):
-            case = _apply(base, {k: v[j] for k, v in chunk.values.items()})
+            case = apply_values(base, {k: v[j] for k, v in chunk.values.items()})
             label = f"sample {chunk.index}:{j}"
             try:
                 rows.append(kind.sweep_single(case, t_end, label))
@@ -116,7 +91,7 @@ def run_chunk(chunk: Chunk) -> dict[str, np.ndarray]:
                 for k, v in run_chunk(dataclasses.replace(chunk, values=sub)).items():
                     parts.setdefault(k, np.full(n, math.nan))[sel] = v
             return parts
-    case = _apply(base, _batch_values(chunk.values))
+    case = apply_values(base, _batch_values(chunk.values))
     x0 = case.x0 if case.x0.ndim == 2 else np.repeat(case.x0[:, None], n, axis=1)
     res = kind.sweep_batch(case, x0, t_end, sim.dt, sim.substeps, sim.backend)
     out = {k: np.asarray(v, float) for k, v in res.metrics.items()}
