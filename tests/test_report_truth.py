@@ -71,6 +71,25 @@ def test_user_study_page_has_none_of_the_papers_sections(tmp_path: Path) -> None
     assert 'id="fig5-zoom"' in html and "over the first 5 s</b>" in html  # 20 s: close-ups of its start
 
 
+def test_a_page_of_one_model_draws_and_says_nothing_of_the_other(tmp_path: Path) -> None:
+    """Fig. 5's panels h and k are the gamma portraits of MM and of CM; with MM cases only, k
+    was an empty panel titled "CM" and the captions spoke of CM. Now h is every case's gamma
+    portrait, k is gone, and no caption names CM."""
+    from twbr_cli.report import figures
+
+    text = USER.replace("model: conventional", "model: modified").replace("id: CM", "id: MM2")
+    result = run_scenario(parse_scenario(text, "user.yaml"))
+    fig = figures.fig5_panels(result.cases)
+    assert len(fig.axes) == 8 and fig.axes[7].get_title(loc="left") == r"(h) $\gamma$ phase portrait"
+    assert len(fig.axes[7].lines) == 2  # both cases
+    prose = _prose((write_outputs(result, tmp_path) / "index.html").read_text(encoding="utf-8"))
+    assert not re.search(r"\bCM\b", prose), re.findall(r".{80}\bCM\b.{40}", prose)
+    assert "(b, d, f, h) the phase portraits" in prose and "In (g, h), γ = π" in prose
+    both = figures.fig5_panels(run_scenario(parse_scenario(USER, "user.yaml")).cases)
+    assert [ax.get_title(loc="left") for ax in both.axes[7:]] == [r"(h) $\gamma$ phase portrait, MM",
+                                                                 r"(k) $\gamma$ phase portrait, CM"]
+
+
 def test_a_run_no_longer_than_a_close_up_gets_none(tmp_path: Path) -> None:
     """A close-up of the first 10 s (Fig. 5) or 5 s (the contact forces) of a 4 s run would only
     repeat the whole run (titled "first 10 s"): the page leaves them out and says what it shows."""

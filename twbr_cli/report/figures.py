@@ -225,15 +225,21 @@ _AXIS_LABEL = {"x": "x [m]", "y": "y [m]", "theta": r"$\theta$ [rad]", "gamma": 
 def fig5_panels(results: Sequence[Drawable]) -> Figure:
     """Fig. 5 a-k: x, y, theta, gamma against time and their phase portraits (3 x 3 grid).
 
-    Panels h and k are the gamma portraits of MM and CM alone, as in the paper. Time panels
-    and portraits over a monotonic coordinate (theta that keeps growing) are drawn by
-    :func:`dense_line`: their envelope when they oscillate faster than the pixels resolve.
+    Panels h and k are the gamma portraits of MM and CM alone, as in the paper, when both
+    models are drawn; of one model only, h is the gamma portrait of every case and there is no
+    k (it would be an empty panel). Time panels and portraits over a monotonic coordinate
+    (theta that keeps growing) are drawn by :func:`dense_line`: their envelope when they
+    oscillate faster than the pixels resolve.
     """
     fig = _new(WIDE, 9.6)
     axes = fig.subplots(3, 3)
     styles = _style(results)
     n_col = columns(fig, 3)
-    for ax, (letter, kind, key, ylabel) in zip(axes.flat, _FIG5):
+    panels = _FIG5
+    if not {r.model for r in results} >= {Model.MODIFIED, Model.CONVENTIONAL}:
+        panels = _FIG5[:7] + (("h", "phase", "gamma", _FIG5[7][3]),)
+        fig.delaxes(axes.flat[8])
+    for ax, (letter, kind, key, ylabel) in zip(axes.flat, panels):
         for r, st in zip(results, styles):
             if kind == "phase-MM" and r.model is not Model.MODIFIED:
                 continue

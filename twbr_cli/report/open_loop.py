@@ -156,6 +156,8 @@ def render_open_loop(
         result=result,
         cases=result.cases,
         both_models=models_present == {models.Model.MODIFIED, models.Model.CONVENTIONAL},
+        has_mm=models.Model.MODIFIED in models_present,
+        has_cm=models.Model.CONVENTIONAL in models_present,
         fig_format=fig_format,
         colours={m.short: c for m, c in figures.MODEL_COLOURS.items()},
         paper_rows=paper_rows,
