@@ -172,6 +172,9 @@ def test_export_mjcf_needs_no_mujoco_and_loads_in_mujoco(tmp_path: Path) -> None
         assert needle in text
     bad = CliRunner().invoke(app, ["export", "mjcf", str(path), "--case", "nope", "-o", str(tmp_path / "x.xml")])
     assert bad.exit_code == 2 and not (tmp_path / "x.xml").exists()
+    # --out, as run, sweep, reproduce-paper and animate name where they write, does the same
+    same = CliRunner().invoke(app, ["export", "mjcf", str(path), "--case", "MM", "--out", str(tmp_path / "o.xml")])
+    assert same.exit_code == 0 and (tmp_path / "o.xml").read_text() == text
     try:
         import mujoco
     except ImportError:

@@ -290,8 +290,9 @@ def export_mjcf(
     scenario: Annotated[Path, typer.Argument(help="Scenario YAML file.")],
     case: Annotated[str | None, typer.Option("--case", help="Case id (default: the first MuJoCo case, "
                                              "else the first case).")] = None,
-    output: Annotated[Path | None, typer.Option("-o", "--output", help="MJCF file to write "
-                                                "(default: standard output).")] = None,
+    output: Annotated[Path | None, typer.Option(
+        "-o", "--output", "--out", help="MJCF file to write (default: standard output; --out as the other "
+                                        "commands).")] = None,
     quiet: Quiet = False,
     force: Force = False,
 ) -> None:
