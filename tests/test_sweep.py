@@ -446,6 +446,10 @@ def test_a_heatmap_of_two_of_three_varied_columns_says_what_else_its_cells_hold(
              "model": np.array(["modified", "conventional"] * 4, dtype=object), "energy_max_rel_drift": np.arange(1.0, 9.0)}
     _, notes = heatmap_maker(table, "a", "b", "energy_max_rel_drift", bins=10_000, others=("model",))
     assert "A cell holds up to 2 samples, which differ also in model." in notes
+    assert "Each cell shows the median of its samples' finite values of energy_max_rel_drift." in notes  # none left out
+    table["energy_max_rel_drift"][0] = np.nan
+    _, notes = heatmap_maker(table, "a", "b", "energy_max_rel_drift", bins=10_000)
+    assert notes[0].endswith("energy_max_rel_drift; 1 non-finite samples are not in it.")
     _, notes = heatmap_maker(table, "a", "model", "energy_max_rel_drift", bins=10_000, others=("b",))
     assert "A cell holds up to 2 samples, which differ also in b." in notes
     many = ("c1", "c2", "c3", "c4", "c5")

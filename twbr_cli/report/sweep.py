@@ -197,8 +197,9 @@ def heatmap_maker(table: dict[str, np.ndarray], x: str, y: str, value: str, bins
         cells = _cell_medians(zv[ok], iy[ok], ix[ok], shape)
         scale, lo, hi = colour_scale(cells)
         if np.any(count > 1):
-            notes.append(f"Each cell shows the median of its samples' finite values of {value}; "
-                         f"{int(np.sum(~ok))} non-finite samples are not in it.")
+            n_out = int(np.sum(~ok))
+            notes.append(f"Each cell shows the median of its samples' finite values of {value}"
+                         + (f"; {n_out} non-finite samples are not in it." if n_out else "."))
         if scale == "log":
             notes.append(f"Log colour scale: the finite values of {value} span {lo:.2g} .. {hi:.2g} "
                          f"({math.log10(hi / lo):.1f} decades).")
