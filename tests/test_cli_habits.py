@@ -216,3 +216,27 @@ def test_sweep_json_and_quiet(tmp_path: Path) -> None:
     assert json.loads(res.stdout) == json.loads((out / "grid" / "summary.json").read_text())
     res = CliRunner().invoke(app, ["sweep", str(spec), "--out", str(out), "--workers", "1", "-q"])
     assert res.exit_code == 0 and res.output == ""
+
+
+@pytest.mark.parametrize("command", [["export", "mjcf"],
+                                     pytest.param(["run", "--json", "--out", "OUT"], marks=pytest.mark.slow)])
+def test_a_reader_that_went_away_ends_the_command_quietly(tmp_path: Path, command: list[str]) -> None:
+    """``twbr ... | head`` with the reader gone before twbr writes: no "error: Broken pipe"
+    (it was one, exit 4) and no "Exception ignored ... BrokenPipeError" at exit: nothing on
+    stderr but a run's progress, exit 141 (128 + SIGPIPE, what a shell reports for a writer
+    killed by SIGPIPE)."""
+    from twbr_cli.errors import EXIT_BROKEN_PIPE
+
+    read, write = os.pipe()
+    os.close(read)  # the reader is gone before the command starts: its first write breaks the pipe
+    args = [a.replace("OUT", str(tmp_path / "out")) for a in command]
+    try:
+        done = subprocess.run([sys.executable, "-m", "twbr_cli", *args, str(_scenario(tmp_path))],
+                              stdout=write, stderr=subprocess.PIPE, timeout=120)
+    finally:
+        os.close(write)
+    said = done.stderr.decode()
+    assert done.returncode == EXIT_BROKEN_PIPE, said
+    assert not any(word in said for word in ("error", "Broken", "Exception", "Traceback")), said
+    if command[0] == "export":
+        assert said == ""  # (run --json says its progress on stderr, as ever)

@@ -69,16 +69,19 @@ def test_a_thread_still_running_is_waited_for_as_sys_exit_does(tmp_path: Path) -
     assert proc.returncode == 4 and mark == "thread;atexit;" and proc.stdout == "buffered, no newline"
 
 
-def test_a_closed_stdout_is_reported_as_python_does(tmp_path: Path) -> None:
-    """stdout a pipe already closed by its reader: the flush fails, and Python's own exit
-    reports it (status 120), not a silent 0."""
+def test_a_closed_stdout_ends_as_a_writer_killed_by_sigpipe(tmp_path: Path) -> None:
+    """stdout a pipe already closed by its reader: the flush fails; the process ends with 141
+    (128 + SIGPIPE, what a shell reports for such a writer), not a silent 0, and without
+    Python's "Exception ignored ... BrokenPipeError" (status 120) on stderr; atexit has run."""
+    from twbr_cli.errors import EXIT_BROKEN_PIPE
+
     mark = tmp_path / "mark"
     code = PRELUDE + "time.sleep(0.5)\nexit_promptly(0)\n"
     proc = subprocess.Popen([sys.executable, "-c", code, str(mark)], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, env=ENV)
     proc.stdout.close()
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 120, err
+    assert proc.returncode == EXIT_BROKEN_PIPE and err == b"", err
     assert mark.read_text() == "atexit;"
 
 

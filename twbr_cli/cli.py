@@ -31,6 +31,7 @@ from typer.core import TyperGroup
 
 from . import __version__
 from .errors import (
+    EXIT_BROKEN_PIPE,
     EXIT_CHECK_FAILED,
     EXIT_INTERNAL,
     EXIT_INTERRUPTED,
@@ -38,7 +39,7 @@ from .errors import (
     EXIT_SIMULATION_FAILED,
     TwbrError,
 )
-from .process import deferred_interrupts, exit_promptly
+from .process import deferred_interrupts, exit_promptly, silence_stdout
 from .schema.limits import forced
 
 #: What an interrupted command kept, said on Ctrl-C (each command sets it before it starts work).
@@ -110,6 +111,9 @@ class _OneErrorPath(TyperGroup):
         except KeyboardInterrupt:
             _say("interrupted: " + (_KEPT[0] if _KEPT else "nothing was written"), prefix="")
             raise typer.Exit(EXIT_INTERRUPTED) from None
+        except BrokenPipeError:  # stdout's reader went away (twbr ... | head): quiet, as Unix tools are
+            silence_stdout()
+            raise typer.Exit(EXIT_BROKEN_PIPE) from None
         except Exception as err:
             if _debug(ctx):
                 raise

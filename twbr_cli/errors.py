@@ -18,7 +18,10 @@ Exit codes (the same for ``twbr run``, ``twbr reproduce-paper`` and ``twbr sweep
 - :data:`EXIT_INTERRUPTED` 130: interrupted by Ctrl-C (SIGINT), SIGTERM or SIGHUP, all three
   alike (:class:`Interrupted`): the temporary files are removed, the previous report is kept
   (or, when the signal came after the new one was in place, the new one), and one line says
-  which (a sweep keeps its finished chunks to resume).
+  which (a sweep keeps its finished chunks to resume);
+- :data:`EXIT_BROKEN_PIPE` 141: the reader of the standard output went away before the
+  command finished writing to it (``twbr export mjcf ... | head``); nothing is said, as a
+  Unix tool killed by SIGPIPE says nothing (141 is what a shell reports for that).
 
 A simulation failure outranks a failed check: a run with both exits 3. Every failure the user
 can cause ends in one line on stderr (``error: ...``) and one of these codes, never a
@@ -34,10 +37,11 @@ EXIT_SIMULATION_FAILED = 3
 EXIT_OS_ERROR = 4
 EXIT_INTERNAL = 70
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, as shells report a Ctrl-C
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, as shells report a writer whose reader went away
 
 #: Every exit code twbr returns (click's own usage errors, such as an unknown option, exit 2).
 EXIT_CODES: frozenset[int] = frozenset({EXIT_OK, EXIT_CHECK_FAILED, EXIT_INPUT, EXIT_SIMULATION_FAILED,
-                                        EXIT_OS_ERROR, EXIT_INTERNAL, EXIT_INTERRUPTED})
+                                        EXIT_OS_ERROR, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_BROKEN_PIPE})
 
 
 class TwbrError(Exception):

@@ -38,6 +38,8 @@ from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
 from typing import NoReturn
 
+from .errors import EXIT_BROKEN_PIPE
+
 #: The signals that interrupt a command like Ctrl-C (the CLI turns them into KeyboardInterrupt).
 INTERRUPT_SIGNALS = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n))
 #: ``prctl`` option: the signal the kernel sends a process when its parent dies (linux/prctl.h).
@@ -198,6 +200,16 @@ def stopped_at_end(pool: ProcessPoolExecutor) -> Iterator[ProcessPoolExecutor]:
     pool.shutdown(wait=True)
 
 
+def silence_stdout() -> None:
+    """Point the standard output at the null device: its reader went away (``twbr ... | head``),
+    and what is still buffered, and Python's own flush at exit, would raise BrokenPipeError
+    again (printed as "Exception ignored ..." at exit)."""
+    with contextlib.suppress(OSError, ValueError, AttributeError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+
+
 def exit_promptly(code: object) -> NoReturn:
     """End the process as ``sys.exit(code)`` would (the same status, message and ``atexit``
     handlers), but without the interpreter's finalization when nothing is left running.
@@ -223,6 +235,9 @@ def exit_promptly(code: object) -> NoReturn:
         for stream in (sys.stdout, sys.stderr):
             if stream is not None:
                 stream.flush()
+    except BrokenPipeError:  # the reader of stdout went away while the output was still buffered
+        silence_stdout()
+        os._exit(EXIT_BROKEN_PIPE)
     except (OSError, ValueError):
         raise SystemExit(code) from None
     os._exit(status & 0xFF)
