@@ -437,6 +437,9 @@ def test_closed_loop_report_counts_outcomes(folder: Path, monkeypatch: pytest.Mo
     for name, n in counts.items():
         assert f'<code>{name}</code></td><td class="num">{n}</td>' in html
     assert "Red means only that |gamma| is not yet inside 0.01 rad" in html
+    # the lost runs' split, only when there are lost runs, and a sentence apart ("recovers.Of" once)
+    assert ".Of the" not in html
+    assert (f" Of the {counts['lost']} <code>lost</code> runs" in html) == (counts["lost"] > 0)
 
 
 def test_a_heatmap_of_two_of_three_varied_columns_says_what_else_its_cells_hold() -> None:
