@@ -233,7 +233,23 @@ def test_index_renders_the_ledger() -> None:
     assert "open &lt;loop&gt;" in html  # autoescaped
     assert "docs/paper-notes.md" in html
     assert '<h2 id="studies">Studies</h2>' in html and 'badge st-' not in report_index.render_index([entry])
+    assert "<h1>Ghaffari, Shariati &amp; Shamekhi, reproduced</h1>" in html
     json.dumps(book)
+
+
+def test_an_index_without_the_ledger_claims_no_reproduction() -> None:
+    """A folder that reproduce-paper never wrote into (a user's studies, or sweeps only) is
+    titled "twbr reports", not "Ghaffari, Shariati & Shamekhi, reproduced"; with sweeps only
+    it has no empty Studies table and no "checks: all passed in 0 studies"."""
+    study = IndexEntry(name="mine", title="my study", href="mine/index.html", passed=False)
+    html = report_index.render_index([study])
+    assert "<h1>twbr reports</h1>" in html and "reproduced" not in html.split("<h1>")[1].split("</h1>")[0]
+    assert "checks: 1 of 1 studies FAILED" in html and '<h2 id="studies">Studies</h2>' in html
+    sweep = IndexEntry(name="roa", title="a map", href="roa/index.html", passed=True, kind="sweep",
+                       detail="3 of 4 samples pass")
+    html = report_index.render_index([sweep])
+    assert 'id="studies"' not in html and "0 studies" not in html and '<h2 id="sweeps">Sweeps</h2>' in html
+    assert report_index.status_line([], None) == "."  # (nothing to say: the page shows no banner)
 
 
 @pytest.mark.slow

@@ -38,7 +38,8 @@ def status_parts(studies: list[IndexEntry], ledger: dict[str, Any] | None) -> di
     (``checks``, ``checks_ok``) and the paper's claims (``paper``, ``paper_ok``: every checked
     claim reproduces; ``paper`` empty without a ledger). Never one word for both."""
     failed = [e for e in studies if not e.passed]
-    checks = (f"checks: all passed in {len(studies)} studies" if not failed
+    checks = ("" if not studies  # (a folder of sweeps only: no study declares a check)
+              else f"checks: all passed in {len(studies)} studies" if not failed
               else f"checks: {len(failed)} of {len(studies)} studies FAILED")
     counts = (ledger or {}).get("counts", {})
     paper = ", ".join(f"{n} {_COUNT_WORDS.get(s, s)}" for s, n in counts.items() if n)
@@ -50,4 +51,4 @@ def status_parts(studies: list[IndexEntry], ledger: dict[str, Any] | None) -> di
 def status_line(studies: list[IndexEntry], ledger: dict[str, Any] | None) -> str:
     """The index banner as one line of text (:func:`status_parts`)."""
     p = status_parts(studies, ledger)
-    return f"{p['checks']} · {p['paper']}." if p["paper"] else f"{p['checks']}."
+    return " · ".join(part for part in (p["checks"], p["paper"]) if part) + "."
