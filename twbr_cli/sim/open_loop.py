@@ -255,7 +255,9 @@ def compiled_unsupported(params: RobotParams, settings: IntegrationSettings, tor
     for profile in (torques.tau1, torques.tau2):
         if type(profile) not in (Constant, Sine, Step, Ramp, Table):
             return f"torque profile {type(profile).__name__} (not one of constant, sine, step, ramp, table)"
-    return None  # (rtol below 100 eps, which solve_ivp would raise: IntegrationSettings refuses it)
+    if settings.rtol < 100 * np.finfo(float).eps:
+        return "rtol below 100 eps (solve_ivp raises it, with a warning)"
+    return None
 
 
 _KERNEL: list[Any] = []
