@@ -149,9 +149,6 @@ def line_of(text: str, needle: str) -> int:
         ("  t_end: 1", "  t_end: -1", "t_end", "integration.t_end: must be positive"),
         ("  t_end: 1", "  t_end: 1\n  method: Euler", "method", "integration.method: must be one of DOP853"),
         ("  t_end: 1", "  t_end: 0.05", "integration:", "sample_dt (0.1) must not exceed t_end (0.05)"),
-        # (below it scipy raised rtol to the floor, and printed its warning with two lines of source)
-        ("  t_end: 1", "  t_end: 1\n  rtol: 1.0e-20", "integration:",
-         "integration: rtol must be at least 2.22e-14 (100 machine epsilons, the solvers' floor), got 1e-20"),
         ("    model: modified", "    model: modifed", "model: modifed", "cases[0].model: must be modified or conventional"),
         ("  - id: CM", "  - id: MM", "  - id: MM\n    model: conv", "cases[1].id: duplicate case id 'MM'"),
         ("  - id: CM", "  - id: C M", "C M", "cases[1].id: must match"),

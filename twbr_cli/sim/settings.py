@@ -16,10 +16,6 @@ from ..dynamics.models import Model
 from ..dynamics.params import RobotParams
 
 SOLVER_METHODS: tuple[str, ...] = ("DOP853", "RK45", "RK23", "Radau", "BDF", "LSODA")
-#: The least relative tolerance: 100 machine epsilons, below which scipy's solvers (and the
-#: compiled DOP853, which follows them) raise ``rtol`` to this with a warning; asked for, it is
-#: refused as the scenario's error instead.
-RTOL_FLOOR = 100 * float(np.finfo(float).eps)
 
 
 class SimulationError(RuntimeError):
@@ -75,9 +71,6 @@ class IntegrationSettings:
                 raise ValueError(f"{key} must be positive, got {value!r}")
         if self.sample_dt > self.t_end:
             raise ValueError(f"sample_dt ({self.sample_dt}) must not exceed t_end ({self.t_end})")
-        if self.rtol < RTOL_FLOOR:
-            raise ValueError(f"rtol must be at least {RTOL_FLOOR:.3g} (100 machine epsilons, the solvers' "
-                             f"floor), got {self.rtol:g}")
 
     def sample_times(self) -> np.ndarray:
         """Output times ``0, sample_dt, ..., t_end`` (``t_end`` always included)."""
