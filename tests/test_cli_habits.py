@@ -240,3 +240,18 @@ def test_a_reader_that_went_away_ends_the_command_quietly(tmp_path: Path, comman
     assert not any(word in said for word in ("error", "Broken", "Exception", "Traceback")), said
     if command[0] == "export":
         assert said == ""  # (run --json says its progress on stderr, as ever)
+
+
+@pytest.mark.slow  # (a subprocess run: 2-3 s)
+def test_a_librarys_warning_is_one_line(tmp_path: Path) -> None:
+    """An rtol below 100 machine epsilons runs, at scipy's floor, and scipy's warning says so in
+    one line 'warning: ...', not with its file, line number and a line of its source."""
+    path = tmp_path / "tight.yaml"
+    path.write_text(SCENARIO.replace("sample_dt: 0.1}", "sample_dt: 0.1, rtol: 1.0e-20}").replace("CM_EXPECT",
+                                                                                             "not-conserved"))
+    done = subprocess.run([sys.executable, "-m", "twbr_cli", "run", str(path), "--out", str(tmp_path / "out")],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    warned = [line for line in done.stderr.splitlines() if "rtol" in line]
+    assert warned and all(line.startswith("warning: At least one element of `rtol` is too small") for line in warned)
+    assert "solver = method(" not in done.stderr and ".py:" not in done.stderr

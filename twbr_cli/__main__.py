@@ -8,6 +8,7 @@ about 0.1 s) is the first thing every command does, and a Ctrl-C in that moment 
 from __future__ import annotations
 
 import sys
+import warnings
 
 #: The commands that run cases on the case engine (:mod:`twbr_cli.run.engine`): its worker is
 #: forked before the CLI is imported, so that numba's set-up starts 0.15-0.2 s sooner.
@@ -19,10 +20,20 @@ def _engine_ahead(argv: list[str]) -> bool:
     return len(argv) > 1 and argv[1] in ENGINE_COMMANDS and not {"-h", "--help"} & set(argv[2:])
 
 
+def warning_line(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                 line: str | None = None) -> str:
+    """A Python warning as the command's other lines say things: one line, ``warning: ...``.
+    Python's own format adds the file, the line number and a line of source of the library
+    that warned (scipy's "rtol is too small" came with ``solver = method(fun, t0, y0, ...``)."""
+    return "warning: " + " ".join(str(message).split()) + "\n"
+
+
 def main() -> None:
     """Import the CLI and run it (:func:`twbr_cli.cli.main`); interrupted while importing: one
     line, exit code 130 (:data:`twbr_cli.errors.EXIT_INTERRUPTED`). For ``run`` and
-    ``reproduce-paper`` the case engine's worker is started first (:func:`twbr_cli.run.engine.prestart`)."""
+    ``reproduce-paper`` the case engine's worker is started first (:func:`twbr_cli.run.engine.prestart`).
+    Warnings print as one line (:func:`warning_line`), here and in every worker forked from here."""
+    warnings.formatwarning = warning_line
     try:
         if _engine_ahead(sys.argv):
             from .run import engine
