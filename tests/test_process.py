@@ -252,3 +252,36 @@ def test_an_interrupted_command_says_so_once(tmp_path: Path) -> None:
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=ENV)
     assert proc.returncode == 130
     assert proc.stderr.splitlines() == [f"interrupted: nothing written to {tmp_path / 'out' / 'paper-open-loop'}"]
+
+
+def _nap(seconds: float) -> float:
+    time.sleep(seconds)
+    return seconds
+
+
+def test_exit_waits_for_the_threads_of_pools_shutting_down_and_not_for_pools_in_use() -> None:
+    """A pool whose shutdown has begun (its worker still busy) keeps its own thread alive for a
+    moment: exit_promptly waits for that thread (else the exit was left to Python, whose exit
+    races it in 3.11: "Bad file descriptor"); a pool still in use is not waited for."""
+    from concurrent.futures.process import _ExecutorManagerThread
+
+    from twbr_cli.process import POOL_THREADS_WAIT_S, _join_pool_threads, forked_pool
+
+    def manager_threads() -> list[threading.Thread]:
+        return [t for t in threading.enumerate() if isinstance(t, _ExecutorManagerThread) and t.is_alive()]
+
+    in_use = forked_pool(1)
+    in_use.submit(_nap, 0.0).result()
+    stopping = forked_pool(1)
+    stopping.submit(_nap, 0.6)
+    time.sleep(0.2)  # (the nap is on the worker)
+    stopping.shutdown(wait=False)
+    assert len(manager_threads()) == 2
+    start = time.monotonic()
+    _join_pool_threads()
+    waited = time.monotonic() - start
+    assert waited > 0.2  # for the nap to end
+    assert waited < POOL_THREADS_WAIT_S  # not for the pool in use (it would have taken the whole wait)
+    assert len(manager_threads()) == 1
+    in_use.shutdown(wait=True)
+    assert manager_threads() == []

@@ -210,6 +210,35 @@ def silence_stdout() -> None:
         os.close(devnull)
 
 
+#: Seconds :func:`exit_promptly` waits, in all, for process pools' own threads to end.
+POOL_THREADS_WAIT_S = 5.0
+
+
+def _join_pool_threads() -> None:
+    """Wait (up to :data:`POOL_THREADS_WAIT_S`) for the threads of process pools that are
+    shutting down, so that the process does not end with one still closing its pipes.
+
+    A pool stopped just before the command ends (an interruption kills its workers) may have
+    its thread still at work; it is not a daemon, so the exit would be left to Python, and in
+    Python 3.11 Python's exit wakes that thread through a pipe it may be closing at that moment
+    (``concurrent.futures``' ``_python_exit`` takes no lock there): "Exception ignored ...
+    OSError: Bad file descriptor" after the one interrupted line (seen again in a CI run of the
+    random-moment signal tests, after :func:`kill_workers` had waited 5 s for it). A pool
+    still in use is not shut down and its thread is left alone: only threads of pools whose
+    shutdown has begun are waited for."""
+    futures_process = sys.modules.get("concurrent.futures.process")
+    manager = getattr(futures_process, "_ExecutorManagerThread", None)
+    if manager is None:
+        return
+    deadline = time.monotonic() + POOL_THREADS_WAIT_S
+    for t in threading.enumerate():
+        executor = getattr(t, "executor_reference", None)
+        pool = executor() if callable(executor) else None
+        stopping = pool is None or getattr(pool, "_shutdown_thread", False)
+        if isinstance(t, manager) and t.is_alive() and stopping:
+            t.join(max(0.0, deadline - time.monotonic()))
+
+
 def exit_promptly(code: object) -> NoReturn:
     """End the process as ``sys.exit(code)`` would (the same status, message and ``atexit``
     handlers), but without the interpreter's finalization when nothing is left running.
@@ -224,6 +253,7 @@ def exit_promptly(code: object) -> NoReturn:
     """
     message = None if code is None or isinstance(code, int) else code  # sys.exit("..."): on stderr, status 1
     status = 1 if message is not None else int(code or 0)
+    _join_pool_threads()
     others = [t for t in threading.enumerate() if t is not threading.main_thread() and not t.daemon]
     mp = sys.modules.get("multiprocessing")
     if others or (mp is not None and mp.active_children()):
