@@ -223,9 +223,10 @@ def _join_pool_threads() -> None:
     Python 3.11 Python's exit wakes that thread through a pipe it may be closing at that moment
     (``concurrent.futures``' ``_python_exit`` takes no lock there): "Exception ignored ...
     OSError: Bad file descriptor" after the one interrupted line (seen again in a CI run of the
-    random-moment signal tests, after :func:`kill_workers` had waited 5 s for it). A pool
-    still in use is not shut down and its thread is left alone: only threads of pools whose
-    shutdown has begun are waited for."""
+    random-moment signal tests, after :func:`kill_workers` had learnt to wait for the thread of
+    the pool it kills; which pool's thread was alive then is not known). A pool still in use is
+    not shut down and its thread is left alone: only threads of pools whose shutdown has begun
+    are waited for."""
     futures_process = sys.modules.get("concurrent.futures.process")
     manager = getattr(futures_process, "_ExecutorManagerThread", None)
     if manager is None:
