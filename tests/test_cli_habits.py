@@ -255,3 +255,25 @@ def test_a_librarys_warning_is_one_line(tmp_path: Path) -> None:
     warned = [line for line in done.stderr.splitlines() if "rtol" in line]
     assert warned and all(line.startswith("warning: At least one element of `rtol` is too small") for line in warned)
     assert "solver = method(" not in done.stderr and ".py:" not in done.stderr
+
+
+def test_a_librarys_logged_warning_is_one_line_and_said_once(capsys) -> None:
+    """A library's logged warning (matplotlib's "findfont: ..." once per font and worker) prints
+    as the command's other warnings do, one line 'warning: ...', and each message once."""
+    import logging
+
+    from twbr_cli.__main__ import OnceLogHandler
+
+    log = logging.getLogger("twbr-test.a-library")
+    log.propagate = False
+    handler = OnceLogHandler()
+    log.addHandler(handler)
+    try:
+        for _ in range(3):
+            log.warning("findfont: Font family %r not found.\n  Falling back to DejaVu Sans.", ["cmr10"])
+        log.info("not a warning")
+        log.error("another")
+    finally:
+        log.removeHandler(handler)
+    assert capsys.readouterr().err == ("warning: findfont: Font family ['cmr10'] not found. Falling back to "
+                                       "DejaVu Sans.\nwarning: another\n")

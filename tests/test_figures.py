@@ -66,3 +66,21 @@ def test_embedded_figure_carries_its_display_size():
     fig.add_subplot().plot([0, 1], [0, 1])
     out = figures.embed(fig)
     assert out.startswith("data:image/png;base64,") and (out.width, out.height) == (640, 400)
+
+
+def test_matplotlibs_own_fonts_are_used_whatever_its_font_cache_lists() -> None:
+    """A font cache written while matplotlib was half installed lists the system's fonts only:
+    the figures then drew mathtext in a fallback font and logged "findfont: ... not found" for
+    each family. register_bundled_fonts adds matplotlib's own fonts that a manager lacks."""
+    from matplotlib import font_manager
+
+    stale = font_manager.FontManager.__new__(font_manager.FontManager)  # a cache with nothing in it
+    stale.ttflist, stale.afmlist = [], []
+    added = figures.register_bundled_fonts(stale)
+    assert {"DejaVuSans.ttf", "STIXGeneral.ttf", "cmr10.ttf", "cmmi10.ttf"} <= set(added)
+    assert {font.name for font in stale.ttflist} >= {"DejaVu Sans", "STIXGeneral", "cmr10"}
+    assert figures.register_bundled_fonts(stale) == []  # once is enough
+    # the manager the figures use knows them (importing the figures module saw to it)
+    found = font_manager.fontManager.findfont(font_manager.FontProperties(family="STIXGeneral"),
+                                              fallback_to_default=False)
+    assert Path(found).name.startswith("STIXGeneral")

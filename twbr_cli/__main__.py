@@ -7,6 +7,7 @@ about 0.1 s) is the first thing every command does, and a Ctrl-C in that moment 
 
 from __future__ import annotations
 
+import logging
 import sys
 import warnings
 
@@ -28,12 +29,35 @@ def warning_line(message: Warning | str, category: type[Warning], filename: str,
     return "warning: " + " ".join(str(message).split()) + "\n"
 
 
+class OnceLogHandler(logging.Handler):
+    """A library's log record of level WARNING or above (matplotlib's "findfont: Font family
+    ... not found", once per font and figure worker, when its font cache lists fonts that are
+    gone), as :func:`warning_line` prints a warning: one line ``warning: ...``, and each
+    distinct message once a process. Without a handler Python printed each record bare."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.WARNING)
+        self.seen: set[str] = set()
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            message = " ".join(record.getMessage().split())
+        except Exception:  # a record whose arguments do not format: logging's own report
+            self.handleError(record)
+            return
+        if message not in self.seen:
+            self.seen.add(message)
+            sys.stderr.write(f"warning: {message}\n")
+
+
 def main() -> None:
     """Import the CLI and run it (:func:`twbr_cli.cli.main`); interrupted while importing: one
     line, exit code 130 (:data:`twbr_cli.errors.EXIT_INTERRUPTED`). For ``run`` and
     ``reproduce-paper`` the case engine's worker is started first (:func:`twbr_cli.run.engine.prestart`).
-    Warnings print as one line (:func:`warning_line`), here and in every worker forked from here."""
+    Warnings and libraries' logged warnings print as one line (:func:`warning_line`,
+    :class:`OnceLogHandler`), here and in every worker forked from here."""
     warnings.formatwarning = warning_line
+    logging.getLogger().addHandler(OnceLogHandler())
     try:
         if _engine_ahead(sys.argv):
             from .run import engine

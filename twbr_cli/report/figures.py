@@ -28,17 +28,44 @@ from __future__ import annotations
 import base64
 import io
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any, Protocol
 
 import matplotlib
 
 matplotlib.use("Agg")  # no display, whatever the environment says
 import numpy as np  # noqa: E402
+from matplotlib import font_manager  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from ..dynamics.models import Model
 from ..dynamics.state import Idx
 from . import pool, raster
+
+
+def register_bundled_fonts(manager: font_manager.FontManager | None = None) -> list[str]:
+    """Make sure matplotlib's own fonts (DejaVu Sans for text, STIX and Computer Modern for
+    mathtext) are known to its font manager; returns the file names it had to add.
+
+    matplotlib keeps the fonts it found in a cache file shared by every environment of the
+    same matplotlib version (``~/.cache/matplotlib/fontlist-v*.json``). A cache written while
+    an environment's matplotlib was half installed (or half removed) lists only the system's
+    fonts; every later run then draws mathtext in a fallback font and logs "findfont: Font
+    family ... not found" for each one. The figures should not depend on that file: the
+    missing ones are added from matplotlib's own folder (when it is whole, nothing is)."""
+    manager = manager or font_manager.fontManager
+    known = {Path(font.fname).name for font in manager.ttflist}
+    added = []
+    for path in sorted(Path(matplotlib.get_data_path(), "fonts", "ttf").glob("*.ttf")):
+        if path.name not in known:
+            manager.addfont(path)
+            added.append(path.name)
+    if added and hasattr(manager, "_findfont_cached"):
+        manager._findfont_cached.cache_clear()  # (a lookup made before would keep its fallback)
+    return added
+
+
+register_bundled_fonts()
 
 #: One colour per model, everywhere (colour-blind safe pair).
 MODEL_COLOURS: dict[Model, str] = {Model.MODIFIED: "#1b6ca8", Model.CONVENTIONAL: "#d95f02"}
