@@ -570,6 +570,42 @@ def test_names_are_whole_short_and_not_dots(tmp_path: Path, key: str, value: str
     assert str(info.value).splitlines()[0] == f"{path}:{line}: {where}: {message}"
 
 
+@pytest.mark.parametrize("value", ["index.html", "ledger.json", "Index.HTML"])
+@pytest.mark.parametrize("key", ["name", "sweep name"])
+def test_a_study_is_not_named_as_the_output_folders_own_files(tmp_path: Path, key: str, value: str) -> None:
+    """A study or sweep named index.html or ledger.json ran, then wrote its folder where the
+    folder index or the ledger goes and failed with exit 2, half written."""
+    base = tiny(tmp_path, name="base")
+    if key == "name":
+        path = tmp_path / "s.yaml"
+        path.write_text(base.read_text().replace("name: base", f"name: {value}"))
+        load = load_scenario
+    else:
+        path = tmp_path / "w.yaml"
+        path.write_text(f"name: {value}\nbase: base.yaml\ncase: MM\nsimulation: {{path: single}}\n"
+                        "grid: {initial_state.u: [1, 2]}\n")
+        load = load_sweep
+    with pytest.raises(InputError) as info:
+        load(path)
+    assert str(info.value).splitlines()[0] == (f"{path}:1: name: must not be {value!r}: the output folder's own "
+                               f"{value} is written beside its studies")
+
+
+def test_reproduce_paper_refuses_two_studies_of_one_name_before_running_either(tmp_path: Path) -> None:
+    """Two paper-*.yaml files with the same name: both ran, the second replaced the first's
+    report, and the index listed the name twice, both linking to the second."""
+    folder = tmp_path / "scenarios"
+    folder.mkdir()
+    tiny(folder, name="paper-small", file="paper-a.yaml")
+    tiny(folder, name="paper-small", t_end=0.1, file="paper-b.yaml")
+    out = tmp_path / "out"
+    with pytest.raises(InputError) as info:
+        run_paper.reproduce_paper(folder, out)
+    assert str(info.value) == (f"{folder / 'paper-b.yaml'}:1: name: 'paper-small' is also the name of "
+                               f"{folder / 'paper-a.yaml'}; each study is written to its own folder, out/<name>")
+    assert not out.exists()
+
+
 def test_the_longest_name_and_id_make_every_file(tmp_path: Path) -> None:
     name, case = "n" * NAME_MAX, "c" * NAME_MAX
     out = tmp_path / "out"

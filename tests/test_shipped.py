@@ -59,6 +59,27 @@ def test_copy_writes_a_file_that_runs_and_refuses_to_overwrite(tmp_path: Path) -
     assert res.exit_code == 0 and not copied.read_text().endswith("# my edit\n")
 
 
+def test_copy_never_writes_through_a_symlink_or_over_a_folder(tmp_path: Path) -> None:
+    """A target that is a symlink (one to nowhere looks absent) was written through, outside the
+    folder, even without --force; a folder in a sweep's base's place stopped the copy halfway."""
+    dest, outside = tmp_path / "mine", tmp_path / "someone-elses"
+    dest.mkdir()
+    (dest / "paper-open-loop.yaml").symlink_to(outside)
+    for extra in ([], ["--force"]):
+        res = CliRunner().invoke(app, ["scenarios", "copy", "paper-open-loop", str(dest), *extra])
+        assert res.exit_code == 2 and "a symlink" in res.stderr and "not written through" in res.stderr
+        assert not outside.exists()
+    outside.write_text("theirs")
+    res = CliRunner().invoke(app, ["scenarios", "copy", "paper-open-loop", str(dest), "--force"])
+    assert res.exit_code == 2 and outside.read_text() == "theirs"
+    sweep_dest = tmp_path / "sweeps"
+    base = yaml.safe_load((ROOT / "scenarios" / "sweep-roa.yaml").read_text())["base"]
+    (sweep_dest / base).mkdir(parents=True)
+    res = CliRunner().invoke(app, ["scenarios", "copy", "sweep-roa", str(sweep_dest), "--force"])
+    assert res.exit_code == 2 and "exists and is not a file" in res.stderr
+    assert sorted(p.name for p in sweep_dest.iterdir()) == [base]  # nothing written
+
+
 def test_copy_of_a_sweep_brings_its_base_scenario(tmp_path: Path) -> None:
     res = CliRunner().invoke(app, ["scenarios", "copy", "sweep-tolerance", str(tmp_path)])
     assert res.exit_code == 0, res.output

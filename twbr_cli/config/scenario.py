@@ -190,7 +190,7 @@ def parse_scenario(text: str, source: str = "<scenario>", force: bool | None = N
     if top is None:
         problems.raise_if_any()
     assert top is not None
-    name = read_name(top["name"], problems) if "name" in top else None
+    name = read_name(top["name"], problems, names_folder=True) if "name" in top else None
     title = read_string(top["title"], problems) if "title" in top else None
     description = read_string(top["description"], problems) if "description" in top else None
     params, base = (None, "")

@@ -9,6 +9,7 @@ folder and from a wheel.
 
 from __future__ import annotations
 
+import os
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
@@ -93,8 +94,9 @@ def copy_scenario(name: str, dest: Path | str, force: bool = False, folder: Path
 
     The files it refers to come along (a sweep's base scenario, a torque table's CSV), at the
     same relative paths, so the copy runs as it is. Refuses (:class:`InputError`, nothing
-    written) when ``name`` is unknown or a target exists, unless ``force``. Returns the paths
-    written.
+    written) when ``name`` is unknown or a target exists, unless ``force``; a target that is a
+    symlink (even one to nowhere) or not a file (a folder) is refused even with ``force``: the
+    copy would write through it, outside ``dest``, or stop halfway. Returns the paths written.
     """
     folder = shipped_dir() if folder is None else folder
     rows = shipped_scenarios(folder)
@@ -114,9 +116,15 @@ def copy_scenario(name: str, dest: Path | str, force: bool = False, folder: Path
                 queue.append(folder / rel)
     dest = Path(dest)
     targets = [dest / rel for rel in todo]
-    exists = [t for t in targets if t.exists()]
-    if exists and not force:
-        raise InputError([f"{t}: exists; pass --force to overwrite" for t in exists])
+    refused = [f"{t}: a symlink (to {os.readlink(t)}); not written through, whatever --force says"
+               for t in targets if t.is_symlink()]
+    refused += [f"{t}: exists and is not a file; not replaced, whatever --force says"
+                for t in targets if not t.is_symlink() and t.exists() and not t.is_file()]
+    if not force:
+        refused += [f"{t}: exists; pass --force to overwrite" for t in targets
+                    if t.is_file() and not t.is_symlink()]
+    if refused:
+        raise InputError(refused)
     for rel, target in zip(todo, targets):
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(folder / rel, target)

@@ -37,6 +37,9 @@ NAME_RE = re.compile(r"[A-Za-z0-9_.-]+")
 NAME_MAX = 100
 #: How :data:`NAME_RE` and :data:`NAME_MAX` read in the format reference.
 NAME_DOC = "`[A-Za-z0-9_.-]+`, at most 100 characters, not starting with `.`"
+#: What a study's or a sweep's name must not be: the files an output folder holds beside its
+#: studies' folders (the folder index, reproduce-paper's ledger).
+FOLDER_FILES: frozenset[str] = frozenset({"index.html", "ledger.json"})
 
 
 def name_problem(value: str) -> str | None:
@@ -52,12 +55,15 @@ def name_problem(value: str) -> str | None:
     return None
 
 
-def read_name(node: Node, problems: Problems) -> str | None:
-    """A name (of a scenario, a sweep or a case): a string, :func:`name_problem` says what else."""
+def read_name(node: Node, problems: Problems, names_folder: bool = False) -> str | None:
+    """A name (of a scenario, a sweep or a case): a string, :func:`name_problem` says what else;
+    ``names_folder``: it names a folder of ``--out``, so it is none of :data:`FOLDER_FILES`."""
     value = read_string(node, problems)
     if value is None:
         return None
     problem = name_problem(value)
+    if problem is None and names_folder and value.lower() in FOLDER_FILES:
+        problem = f"must not be {value!r}: the output folder's own {value} is written beside its studies"
     if problem is not None:
         problems.add(node, node.path, problem)
         return None

@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import importlib.util
 import json
+import re
 from collections.abc import Callable, Iterator
 from concurrent.futures import Future
 from concurrent.futures.process import BrokenProcessPool
@@ -65,6 +66,7 @@ def reproduce_paper(scenarios_dir: Path | str, out: Path | str = "reports",
             parsed.append(load_scenario(f))
         except InputError as err:
             problems.extend(err.problems)
+    problems.extend(_shared_names(files, parsed))
     if problems:
         raise InputError(problems)
     done: list[str] = []
@@ -78,6 +80,22 @@ def reproduce_paper(scenarios_dir: Path | str, out: Path | str = "reports",
         what = str(err) if isinstance(err, Interrupted) else "interrupted"
         written = f"studies written before: {', '.join(done)}" if done else "no study written"
         raise Interrupted(f"{what}; {written}; {out / 'index.html'} and ledger.json not updated") from None
+
+
+def _shared_names(files: list[Path], parsed: list[Scenario]) -> list[str]:
+    """A problem for each file whose study's ``name:`` an earlier file has: each study is
+    written to ``out/<name>``, and the later one would replace the earlier one's report."""
+    first: dict[str, Path] = {}
+    problems = []
+    for f, scenario in zip(files, parsed):
+        if scenario.name in first:
+            line = next((i for i, text in enumerate(scenario.text.splitlines(), 1)
+                         if re.match(r"name\s*:", text)), 1)
+            problems.append(f"{f}:{line}: name: {scenario.name!r} is also the name of "
+                            f"{first[scenario.name]}; each study is written to its own folder, out/<name>")
+        else:
+            first[scenario.name] = f
+    return problems
 
 
 def _run_all(files: list[Path], parsed: list[Scenario], out: Path, done: list[str],
