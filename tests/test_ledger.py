@@ -164,6 +164,37 @@ def test_study_without_the_needed_case_is_not_checked() -> None:
     assert _verdict("energy-T0", recs).status == NOT_CHECKED
 
 
+@pytest.mark.parametrize("claim_id", [c.id for c in ledger.CLAIMS if c.declared])
+def test_a_study_that_does_not_declare_a_claim_is_not_checked_for_it(claim_id: str) -> None:
+    """A user's own paper-open-loop.yaml (two seconds, no paper: section) had the paper's Fig. 6
+    marked "reproduces" on it: a claim is checked only on studies whose paper: claims list it."""
+    claim = next(c for c in ledger.CLAIMS if c.id == claim_id)
+    recs = records()
+    for s in claim.studies:
+        recs[s]["claims"] = [claim_id]
+    assert claim.evaluate(recs).status == REPRODUCES
+    recs[claim.studies[0]]["claims"] = []
+    v = claim.evaluate(recs)
+    assert v.status == NOT_CHECKED
+    assert v.evidence == (f"study {claim.studies[0]} does not declare this claim (its paper: claims does not "
+                          f"list {claim_id})")
+
+
+def test_a_path_too_short_to_measure_is_said_so_not_a_python_error() -> None:
+    """A path shape of None (too short, too straight) gave the evidence "this run's results lack
+    unsupported format string passed to NoneType.__format__ for this claim"."""
+    recs = records()
+    recs[ledger.OPEN]["path_shape"] = {k: dict.fromkeys(("turns", "depth", "f_peak", "P3", "tri"))
+                                       for k in ("MM", "CM")}
+    for claim_id in ("fig4-cm-circle", "fig4-mm-triangles"):
+        v = _verdict(claim_id, recs)
+        assert v.status == FAILS and "not measurable" in v.evidence and "NoneType" not in v.evidence
+    recs = records()
+    recs[ledger.CLOSED]["cases"]["MM-controller"]["metrics"]["final_abs_gamma"] = None  # NaN in summary.json
+    v = _verdict("fig10-balance", recs)
+    assert v.status == NOT_CHECKED and v.evidence == "a value this claim needs is not a finite number in this run"
+
+
 def test_evidence_carries_this_runs_numbers() -> None:
     recs = records()
     recs[ledger.OPEN]["path_shape"]["MM"] = _shape(4.14, 0.5)

@@ -102,6 +102,11 @@ class Claim:
         Non-empty when the study is a labelled hypothesis, not the paper's stated inputs.
     missing : str
         Evidence when a study is missing (default: names the missing studies).
+    declared : bool
+        The claim is checked only on studies that declare it (``paper: claims`` in their file,
+        the record's ``claims``): a study of the same name that claims nothing (a user's own
+        ``paper-open-loop.yaml``, two seconds long) is not taken as the paper's. Off for the
+        claims beyond the paper and the derivation's, whose records are not paper studies.
     """
 
     id: str
@@ -113,18 +118,28 @@ class Claim:
     anchor: str = ""
     hypothesis: str = ""
     missing: str | Callable[[], str] = ""
+    declared: bool = True
 
     def evaluate(self, records: Records) -> Verdict:
-        """The verdict on ``records``; :data:`NOT_CHECKED` if a study is missing or lacks a value."""
+        """The verdict on ``records``; :data:`NOT_CHECKED` if a study is missing, does not declare
+        the claim (:attr:`declared`) or lacks a value."""
         absent = [s for s in self.studies if s not in records]
         if absent:
             missing = self.missing() if callable(self.missing) else self.missing
             return Verdict(NOT_CHECKED, missing or
                            f"study {', '.join(absent)} missing or failed in this run")
+        if self.declared:
+            silent = [s for s in self.studies if "claims" in records[s] and self.id not in records[s]["claims"]]
+            if silent:
+                return Verdict(NOT_CHECKED, f"study {', '.join(silent)} does not declare this claim (its "
+                                            f"paper: claims does not list {self.id})")
         try:
             return self.check(records)
-        except (KeyError, TypeError) as err:
-            return Verdict(NOT_CHECKED, f"this run's results lack {err} for this claim")
+        except KeyError as err:
+            return Verdict(NOT_CHECKED, f"this run's results lack {err.args[0] if err.args else err} "
+                                        "for this claim")
+        except TypeError:  # a value the check formats or compares is null (NaN in summary.json)
+            return Verdict(NOT_CHECKED, "a value this claim needs is not a finite number in this run")
 
 
 # --- the checks --------------------------------------------------------------------------
@@ -192,6 +207,11 @@ def _fig6(records: Records, study: str = OPEN) -> Verdict:
     return Verdict(status, text + ("; MM / CM " + ", ".join(also) if also else ""))
 
 
+def _fmt(value: float | None, spec: str) -> str:
+    """A path-shape number, or "not measurable" (None: the path too short or too straight)."""
+    return "not measurable" if value is None else format(value, spec)
+
+
 def _shape(record: Mapping[str, Any], model: str) -> tuple[str, Mapping[str, Any]]:
     cid, _ = _one(record, model)
     return cid, record["path_shape"][cid]
@@ -204,8 +224,8 @@ def _fig4_cm(records: Records) -> Verdict:
         depth = sh["depth"]
         circle = depth is not None and math.isfinite(depth) and depth < CIRCLE_DEPTH
         ok = ok and circle
-        parts.append(f"{s} {cid}: radius of curvature varies by {depth:.2f} of its mean "
-                     f"(circle: < {CIRCLE_DEPTH:g}) over {sh['turns']:.1f} turns")
+        parts.append(f"{s} {cid}: radius of curvature varies by {_fmt(depth, '.2f')} of its mean "
+                     f"(circle: < {CIRCLE_DEPTH:g}) over {_fmt(sh['turns'], '.1f')} turns")
     return Verdict(REPRODUCES if ok else FAILS, "; ".join(parts))
 
 
@@ -215,9 +235,9 @@ def _fig4_mm(study: str) -> Callable[[Records], Verdict]:
         f = sh["f_peak"]
         tri = f is not None and math.isfinite(f) and abs(f - PAPER_CORNERS) <= CORNERS_BAND
         return Verdict(REPRODUCES if tri else FAILS,
-                       f"{study} {cid}: {f:.2f} corners per turn of heading (triangles: "
-                       f"{PAPER_CORNERS:g} +- {CORNERS_BAND:g}), share of power near 3: {sh['P3']:.3f}, "
-                       f"over {sh['turns']:.1f} turns")
+                       f"{study} {cid}: {_fmt(f, '.2f')} corners per turn of heading (triangles: "
+                       f"{PAPER_CORNERS:g} +- {CORNERS_BAND:g}), share of power near 3: "
+                       f"{_fmt(sh['P3'], '.3f')}, over {_fmt(sh['turns'], '.1f')} turns")
 
     return check
 
@@ -317,7 +337,7 @@ CLAIMS: tuple[Claim, ...] = (
           "'modified models'\"", (OPEN,), "MM vs CM", _fig5, anchor="fig5"),
     Claim("kane-lagrange", "Sect. 2.2-2.3, eq. (14)/(29)",
           "\"These equations are identical to (14)\": Kane's and Lagrange's methods give the same equations",
-          (DERIVE,), "the derivation, not a study", _derive,
+          (DERIVE,), "the derivation, not a study", _derive, declared=False,
           missing="checked by tests/test_derive.py::test_kane_equals_lagrange_equals_models_doc "
                   "(not rerun here: it needs sympy, pip install 'twbr[derive]', and the derivation "
                   "that twbr derive computes once and keeps)"),
@@ -440,16 +460,16 @@ BEYOND_CLAIMS: tuple[Claim, ...] = (
     Claim("mujoco-mm-before-lift", "twbr: MM (eq. 14/29) vs MuJoCo",
           "While both wheels are down, MM is the motion of the physical robot (MuJoCo, wheels rolling by "
           "contact) and CM is not", (CROSSCHECK,), _XC_CASES, _mm_is_mujoco, anchor="start0",
-          missing=mujoco_missing),
+          missing=mujoco_missing, declared=False),
     Claim("mujoco-stiffening", "twbr: MM vs MuJoCo",
           "MM's remaining difference from MuJoCo is the soft contact's: it shrinks as the contact stiffens",
-          (CROSSCHECK,), _XC_CASES, _stiffening, anchor="start0", missing=mujoco_missing),
+          (CROSSCHECK,), _XC_CASES, _stiffening, anchor="start0", missing=mujoco_missing, declared=False),
     Claim("mujoco-lift-time", "twbr: dynamics/contact.py (Newton-Euler)",
           "In the paper's open-loop start the inner wheel (1) lifts at t = 0.576 s; from the gentle start "
-          "no wheel lifts", (CROSSCHECK,), _XC_CASES, _lift_time, anchor="start1", missing=mujoco_missing),
+          "no wheel lifts", (CROSSCHECK,), _XC_CASES, _lift_time, anchor="start1", missing=mujoco_missing, declared=False),
     Claim("mujoco-after-lift", "twbr: the models' limit",
           "After a wheel lifts the run is the equations', not a real robot's: MuJoCo's robot departs from MM",
-          (CROSSCHECK,), _XC_CASES, _after_lift, anchor="start1", missing=mujoco_missing),
+          (CROSSCHECK,), _XC_CASES, _after_lift, anchor="start1", missing=mujoco_missing, declared=False),
 )
 
 
@@ -471,6 +491,8 @@ def study_record(summary: Mapping[str, Any], result: ScenarioResult | None = Non
             values = {"turns": sh.turns, "depth": sh.depth, "f_peak": sh.f_peak, "P3": sh.P3, "tri": sh.tri}
             shapes[c.case_id] = {k: (float(v) if math.isfinite(v) else None) for k, v in values.items()}
     record["path_shape"] = shapes
+    if result is not None and getattr(result, "scenario", None) is not None:
+        record["claims"] = list(result.scenario.claims)  # what Claim.evaluate checks on it
     if result is not None and any(c.case.kind == crosscheck.MUJOCO_KIND for c in result.cases):
         record["crosscheck"] = crosscheck.starts(result)
     return record
