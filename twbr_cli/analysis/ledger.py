@@ -129,7 +129,8 @@ class Claim:
             return Verdict(NOT_CHECKED, missing or
                            f"study {', '.join(absent)} missing or failed in this run")
         if self.declared:
-            silent = [s for s in self.studies if "claims" in records[s] and self.id not in records[s]["claims"]]
+            silent = [s for s in self.studies
+                      if "claims" in records[s] and self.id not in records[s]["claims"]]
             if silent:
                 return Verdict(NOT_CHECKED, f"study {', '.join(silent)} does not declare this claim (its "
                                             f"paper: claims does not list {self.id})")
@@ -466,7 +467,8 @@ BEYOND_CLAIMS: tuple[Claim, ...] = (
           (CROSSCHECK,), _XC_CASES, _stiffening, anchor="start0", missing=mujoco_missing, declared=False),
     Claim("mujoco-lift-time", "twbr: dynamics/contact.py (Newton-Euler)",
           "In the paper's open-loop start the inner wheel (1) lifts at t = 0.576 s; from the gentle start "
-          "no wheel lifts", (CROSSCHECK,), _XC_CASES, _lift_time, anchor="start1", missing=mujoco_missing, declared=False),
+          "no wheel lifts", (CROSSCHECK,), _XC_CASES, _lift_time, anchor="start1", missing=mujoco_missing,
+          declared=False),
     Claim("mujoco-after-lift", "twbr: the models' limit",
           "After a wheel lifts the run is the equations', not a real robot's: MuJoCo's robot departs from MM",
           (CROSSCHECK,), _XC_CASES, _after_lift, anchor="start1", missing=mujoco_missing, declared=False),
