@@ -494,3 +494,21 @@ def test_long_cases_started_ahead_in_the_background_are_the_serial_numbers() -> 
     for a, b in zip(serial.cases, ahead.cases):
         assert a.case.id == b.case.id and np.array_equal(a.states, b.states, equal_nan=True)
         assert a.energy == b.energy and a.checks == b.checks and a.contact == b.contact
+
+
+def test_twbr_animate_names_a_mujoco_case_by_its_plant(tmp_path: Path, monkeypatch) -> None:
+    """twbr animate titled every frame of a MuJoCo case "(MM)" (the model it is checked against),
+    where the study page's player says "(MuJoCo, timeconst ... s)": both use player_styles."""
+    _mujoco()
+    from twbr_cli.run import animate as run_animate
+
+    seen = []
+    real = run_animate.animation_data
+    monkeypatch.setattr(run_animate, "animation_data",
+                        lambda cases, styles: seen.append(styles) or real(cases, styles))
+    path = tmp_path / "s.yaml"
+    path.write_text(SCENARIO)
+    run_animate.animate_scenario(path, out=tmp_path / "a.gif")
+    (styles,) = seen
+    assert [s["label"] for s in styles] == ["MM (MM)", "MJ (MuJoCo, timeconst 0.002 s)"]
+    assert styles[1]["color"] != styles[0]["color"]

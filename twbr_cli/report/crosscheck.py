@@ -90,20 +90,26 @@ def start_figures(result: ScenarioResult, found: list[dict[str, Any]] | None = N
     return makers
 
 
+def player_styles(result: ScenarioResult, found: list[dict[str, Any]] | None = None) -> list[dict[str, Any]]:
+    """The animation's colours and labels in the figures' (the page's player, ``twbr animate``): a
+    MuJoCo case is named by its plant and contact time constant, not by the model it is checked
+    against (its ``model`` is MM only as that), in the colour of its contact's stiffness."""
+    found = crosscheck.starts(result) if found is None else found
+    rank = {m["case"]: i for st in found for i, m in enumerate(st["mujoco"])}
+    rank.update({c.case_id: 0 for c in result.cases if c.case_id not in rank})
+    styles = figures._style(result.cases)
+    for c, st in zip(result.cases, styles):
+        st.update(color=_colour(c, rank), label=_label(c))
+    return styles
+
+
 def render_crosscheck(result: ScenarioResult, fig_format: str = "png") -> str:
     """The cross-check report of one scenario, as a self-contained HTML string."""
     found = crosscheck.starts(result)
     pending = {key: figures.draw(make, fig_format) for key, make in start_figures(result, found).items()}
     figures.start_drawing()  # built and drawn on the figure pool's workers while the rest is computed
     other = [c for c in result.cases if not any(c.case_id in (s["label"].split(", ")) for s in found)]
-    # the animation in the figures' colours and labels (a MuJoCo case's Model is MM only as what
-    # it is checked against, so it is named by its plant)
-    rank = {m["case"]: i for st in found for i, m in enumerate(st["mujoco"])}
-    rank.update({c.case_id: 0 for c in result.cases if c.case_id not in rank})
-    styles = figures._style(result.cases)
-    for c, st in zip(result.cases, styles):
-        st.update(color=_colour(c, rank), label=_label(c))
-    player = player_html(result.cases, styles)
+    player = player_html(result.cases, player_styles(result, found))
     return render_page("crosscheck.html", player=player,
         s=result.scenario, result=result, cases=result.cases, starts=found, figs=figures.collect(pending),
         fig_format=fig_format, windows=[f"{w:g}" for w in crosscheck.WINDOWS],

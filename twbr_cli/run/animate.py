@@ -14,9 +14,11 @@ import shutil
 import subprocess
 from pathlib import Path
 
+from ..analysis.crosscheck import MUJOCO_KIND
 from ..config.scenario import load_scenario
 from ..errors import InputError, Interrupted, TwbrError
 from ..records import Scenario
+from ..report.crosscheck import player_styles
 from ..report.player import animation_data, case_styles, frames
 from .files import atomic_write, check_output_file
 from .scenario import run_scenario
@@ -52,7 +54,8 @@ def animate_scenario(path: Path | str, case_id: str | None = None, out: Path | s
 def _animate(scenario: Scenario, out: Path, suffix: str, ffmpeg: str | None, size: int) -> None:
     def write(tmp: Path) -> None:  # the temporary file exists first: a folder that cannot be
         result = run_scenario(scenario)  # written is said before the cases run
-        data = animation_data(result.cases, case_styles(result.cases))
+        mujoco = any(c.case.kind == MUJOCO_KIND for c in result.cases)  # named as the study page does
+        data = animation_data(result.cases, player_styles(result) if mujoco else case_styles(result.cases))
         images = frames(data, size=size)
         fps = data["fps"]
         if suffix == ".gif":
