@@ -177,6 +177,23 @@ def test_the_scenario_file_itself_is_never_replaced(tmp_path: Path) -> None:
     assert path.read_bytes() == text and sorted(p.name for p in tmp_path.iterdir()) == ["s.yaml"]
 
 
+def test_a_report_folder_holding_a_users_files_is_not_replaced(tmp_path: Path) -> None:
+    """A scenario copied into its own earlier report folder (and a notes file beside it) was
+    deleted with the old report, the run passing: now refused, naming them, nothing changed."""
+    out = tmp_path / "out"
+    run_scenario.run_scenario_file(tiny(tmp_path), out)
+    mine = out / "tiny" / "my-study.yaml"
+    mine.write_text((tmp_path / "tiny.yaml").read_text())
+    (out / "tiny" / "notes.txt").write_text("mine")
+    before = snapshot(out)
+    with pytest.raises(InputError) as info:
+        run_scenario.run_scenario_file(mine, out)
+    assert str(info.value) == (f"--out: {out / 'tiny'}: twbr's report, but it also holds my-study.yaml, "
+                               "notes.txt, which twbr did not write and would delete with the old report: "
+                               "move them away or choose another --out")
+    assert snapshot(out) == before
+
+
 def test_an_older_twbr_report_without_marker_is_replaced(tmp_path: Path) -> None:
     out = tmp_path / "out"
     run_scenario.run_scenario_file(tiny(tmp_path), out)

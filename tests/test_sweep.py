@@ -196,6 +196,12 @@ BAD_BASE = BASE.replace("params: {base: eq14}", "params: {base: eq14, m_ch: -1, 
          ["bad.yaml:8: success.metric: unknown metric 'energy_drift'"]),
         (GRID.replace("value: energy_max_rel_drift}", "value: nope}"),
          ["bad.yaml:10: report.heatmaps[0].value: unknown metric 'nope'"]),
+        # success without below names a yes/no metric (a number passed when it equalled 1)
+        (GRID.replace("success: {metric: energy_max_rel_drift, below: 1.0e-6}", "success: energy_max_rel_drift"),
+         ["bad.yaml:8: success: 'energy_max_rel_drift' is not a yes/no metric (failed); for a number give "
+          "{{metric: energy_max_rel_drift, below: VALUE}}"]),
+        (GRID.replace("success: {metric: energy_max_rel_drift, below: 1.0e-6}", "success: passed"),
+         ["bad.yaml:8: success: 'passed' is the column success sets; name a metric (one of energy_initial, "]),
         (GRID.replace("dt: 0.001", "dt: 0.003"),
          ["bad.yaml:2: base: the base case's integration.t_end = 0.5 s is not a whole number of steps"]),
         # duplicate keys are refused, not silently overwritten
@@ -543,3 +549,15 @@ def test_results_csv_cells(tmp_path: Path) -> None:
         f"1,conventional,{1 / 3!r},0,1e-300",
         "2,modified,-inf,nan,2.5",
     ]
+
+
+@pytest.mark.parametrize("out", ["a-file", "/dev/null"])
+def test_out_that_is_not_a_folder_is_an_input_error(folder: Path, out: str) -> None:
+    """--out at a file was 'error: FILE/.grid.partial: Not a directory', exit 4 (twbr run: exit 2)."""
+    write(folder, "base.yaml", BASE)
+    spec = write(folder, "grid.yaml", GRID)
+    target = folder / out if out == "a-file" else Path(out)
+    if out == "a-file":
+        target.write_text("mine")
+    result = CliRunner().invoke(app, ["sweep", str(spec), "--out", str(target)])
+    assert result.exit_code == 2 and result.output.strip() == f"error: --out: {target}: exists and is not a folder"

@@ -248,6 +248,11 @@ def base_value(key: str, base: Case) -> Any:
     return kind_of(base).sweep_base_value(key, base)
 
 
+#: The yes/no columns of results.csv (1 or 0): the only metrics ``success: NAME`` may name
+#: without ``below`` (``passed`` is the column ``success`` sets).
+FLAG_COLUMNS: tuple[str, ...] = ("passed", "balanced", "failed")
+
+
 def metric_names(base: Case, path: str) -> tuple[str, ...]:
     """The metric columns a sweep of this case and path writes (besides inputs and ``passed``)."""
     finals = tuple(f"final_{s}" for s in STATE_LABELS) + ("failed",)
@@ -409,15 +414,24 @@ def parse_sweep(text: str, source: str, folder: Path) -> SweepSpec:
             entry_nodes[section].append(e)
 
     if base is not None:
-        known = set(metric_names(base, simulation.path)) | {"passed"}
-        if success[0] not in known:
-            one_of = ", ".join(sorted(known))
+        metrics = set(metric_names(base, simulation.path))
+        known = metrics | {"passed"}
+        if success[0] not in metrics:
+            one_of = ", ".join(sorted(metrics))
             if success_node is None:
                 problems.add(None, "success",
                              f"missing: the default metric 'balanced' is not one of {one_of}")
+            elif success[0] == "passed":
+                problems.add(success_node, success_node.path,
+                             f"'passed' is the column success sets; name a metric (one of {one_of})")
             else:
                 problems.add(success_node, success_node.path,
                              f"unknown metric {success[0]!r} (one of {one_of})")
+        elif success[1] is None and success[0] not in FLAG_COLUMNS:
+            flags = ", ".join(c for c in FLAG_COLUMNS if c in metrics)
+            problems.add(success_node, success_node.path if success_node is not None else "success",
+                         f"{success[0]!r} is not a yes/no metric ({flags}); for a number give "
+                         f"{{metric: {success[0]}, below: VALUE}}")
         for section, key in (("heatmaps", "value"), ("curves", "y"), ("scatter", "y")):
             for entry, e in zip(report[section], entry_nodes[section]):
                 if key in entry and entry[key] not in known and entry[key] not in columns:

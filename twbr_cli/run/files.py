@@ -109,6 +109,17 @@ def _only_report_files(folder: Path) -> bool:
                and (e.name == REPORT_MARKER or _REPORT_FILE.fullmatch(e.name)) for e in entries)
 
 
+def _foreign_entries(folder: Path) -> list[str]:
+    """The names in a report folder that are not a report's own files (a user's notes, the
+    scenario file copied in): replacing the folder would delete them."""
+    try:
+        entries = sorted(os.scandir(folder), key=lambda e: e.name)
+    except OSError:
+        return []
+    return [e.name for e in entries if not (e.is_file(follow_symlinks=False)
+                                            and (e.name == REPORT_MARKER or _REPORT_FILE.fullmatch(e.name)))]
+
+
 def _legacy_report(folder: Path) -> bool:
     """A report folder an older twbr wrote (no marker): only a report's files, among them an
     ``index.html`` and a ``summary.json`` of twbr's (a study's names twbr in ``versions``; a
@@ -171,8 +182,16 @@ def check_replaceable(final: Path | str, option: str = "--out") -> None:
     """Raise :class:`InputError` (naming ``final``) unless ``final`` is absent or twbr's report."""
     final = Path(final)
     st = _lstat(final)
-    if st is None or is_twbr_report(final):
+    if st is None:
         return
+    if is_twbr_report(final):
+        folder = _our_link_target(final) if stat.S_ISLNK(st.st_mode) else final
+        foreign = _foreign_entries(folder) if folder is not None else []
+        if not foreign:
+            return
+        shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more" if len(foreign) > 3 else "")
+        raise InputError(f"{option}: {final}: twbr's report, but it also holds {shown}, which twbr did not "
+                         "write and would delete with the old report: move them away or choose another --out")
     raise InputError(f"{option}: {final}: exists and is {_what(final, st)}; twbr replaces only report "
                      "folders it wrote: move it away or choose another --out")
 
@@ -393,16 +412,22 @@ def _out_problem(out: Path, err: OSError, option: str) -> InputError:
     return InputError(f"{option}: {out}: cannot write there ({err.strerror or err})")
 
 
-@contextlib.contextmanager
-def output_folder(out: Path | str, option: str = "--out") -> Iterator[Path]:
-    """``out`` made if missing (an :class:`InputError` when it is not a folder or cannot be made);
-    what this made is removed again, if still empty, when the block fails or is interrupted."""
-    out = Path(out)
+def check_output_folder(out: Path, option: str = "--out") -> None:
+    """:class:`InputError` when ``out`` exists and is not a folder (a file, a device), or is a
+    symlink to nowhere; an absent ``out`` is fine (it will be made)."""
     st = os.stat(out) if out.exists() else None
     if st is not None and not stat.S_ISDIR(st.st_mode):
         raise InputError(f"{option}: {out}: exists and is not a folder")
     if st is None and _lstat(out) is not None:
         raise InputError(f"{option}: {out}: a dangling symlink")
+
+
+@contextlib.contextmanager
+def output_folder(out: Path | str, option: str = "--out") -> Iterator[Path]:
+    """``out`` made if missing (an :class:`InputError` when it is not a folder or cannot be made);
+    what this made is removed again, if still empty, when the block fails or is interrupted."""
+    out = Path(out)
+    check_output_folder(out, option)
     created = _created_parents(out)
     try:
         out.mkdir(parents=True, exist_ok=True)

@@ -20,7 +20,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from ..config.sweep import SCALAR_PER_BATCH, base_value, load_sweep
+from ..config.sweep import FLAG_COLUMNS, SCALAR_PER_BATCH, base_value, load_sweep
 from ..dynamics import models
 from ..dynamics.state import STATE_LABELS
 from ..errors import InputError, Interrupted, TwbrError
@@ -30,7 +30,14 @@ from ..sim.jit import compiling
 from ..sim.settings import SimulationError
 from .chunks import ResumeFolder, chunk_identity
 from .executor import Executor, Interruptions, interrupted_by
-from .files import FolderWrite, check_replaceable, report_folder, strict_json, written_meanwhile
+from .files import (
+    FolderWrite,
+    check_output_folder,
+    check_replaceable,
+    report_folder,
+    strict_json,
+    written_meanwhile,
+)
 from .index import check_index, write_index
 
 __all__ = ["Interrupted", "ResumeWarning", "run_sweep", "run_sweep_file"]  # Interrupted: errors'
@@ -158,6 +165,7 @@ def run_sweep(spec: SweepSpec, out: Path, scheduler: str | None = None, workers:
     byte for byte, as an uninterrupted run.
     """
     out = Path(out)
+    check_output_folder(out)  # a file or /dev/null: said as twbr run says it, before anything
     final = out / spec.name
     resume = ResumeFolder(out, spec.name, spec.digest(), _warner(progress))
     resume.check()  # a planted link or file refused before anything is written
@@ -361,7 +369,7 @@ def _cells(name: str, values: np.ndarray) -> list[str]:
         return [str(v) for v in values.tolist()]
     if name == "sample":
         return [str(int(v)) for v in values.tolist()]
-    if name in ("passed", "balanced", "failed"):
+    if name in FLAG_COLUMNS:
         return [str(int(v)) if math.isfinite(v) else "nan" for v in values.astype(float).tolist()]
     return list(map(repr, values.astype(float).tolist()))
 
