@@ -561,3 +561,24 @@ def test_out_that_is_not_a_folder_is_an_input_error(folder: Path, out: str) -> N
         target.write_text("mine")
     result = CliRunner().invoke(app, ["sweep", str(spec), "--out", str(target)])
     assert result.exit_code == 2 and result.output.strip() == f"error: --out: {target}: exists and is not a folder"
+
+
+def test_a_driven_open_loop_sweep_means_the_same_on_both_paths(folder: Path) -> None:
+    """With torques, the batch path's energy_max_rel_drift was |E - E0 - W| (the work-energy
+    residual, 3e-10) and the single path's |E - E0| (0.06): one column, two meanings, and other
+    pass counts. Now both are |E - E0| (the energy the motors put in), and the residual has its
+    own column, work_energy_residual, on both."""
+    write(folder, "base.yaml", BASE)
+    rows = {}
+    for path in ("batch", "single"):
+        text = (f"name: {path}\nbase: base.yaml\ncase: MM\nsimulation: {{path: {path}, dt: 0.001}}\n"
+                "grid: {tau1: [0.0, 0.2]}\nsuccess: {metric: work_energy_residual, below: 1.0e-6}\n")
+        run_sweep.run_sweep(config_sweep.load_sweep(write(folder, f"{path}.yaml", text)), folder / "out", workers=1)
+        rows[path] = read_csv(folder / "out" / path / "results.csv")
+    for idle, driven in (rows["batch"], rows["single"]):
+        assert float(idle["energy_max_rel_drift"]) < 1e-8  # no torque: the energy is conserved
+        assert float(driven["energy_max_rel_drift"]) > 1e-3  # the motors' work
+        assert float(driven["work_energy_residual"]) < 1e-6  # ... which MM's energy accounts for
+        assert idle["passed"] == driven["passed"] == "1"
+    assert float(rows["batch"][1]["energy_max_rel_drift"]) == pytest.approx(
+        float(rows["single"][1]["energy_max_rel_drift"]), rel=1e-6)

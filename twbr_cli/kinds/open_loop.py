@@ -244,8 +244,10 @@ class OpenLoop(CaseKind):
                                   drive=case.options)
         e = traj.energy
         drift = float(np.max(np.abs(e - e[0])))
+        residual = float(np.max(np.abs(e - e[0] - traj.extra["work"])))  # the batch's, at the samples
         out = {"energy_initial": float(e[0]), "energy_max_abs_drift": drift,
-               "energy_max_rel_drift": drift / abs(float(e[0])), "nfev": float(traj.nfev)}
+               "energy_max_rel_drift": drift / abs(float(e[0])), "work_energy_residual": residual,
+               "nfev": float(traj.nfev)}
         out.update({f"final_{s}": float(traj.final_state[i]) for i, s in enumerate(STATE_LABELS)})
         return out
 

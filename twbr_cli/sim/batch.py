@@ -64,7 +64,8 @@ BACKENDS: tuple[str, ...] = ("auto", "numpy", "numba")
 
 
 #: Metrics of an open-loop batch run, one value per case.
-OPEN_LOOP_METRICS: tuple[str, ...] = ("energy_initial", "energy_max_abs_drift", "energy_max_rel_drift")
+OPEN_LOOP_METRICS: tuple[str, ...] = ("energy_initial", "energy_max_abs_drift", "energy_max_rel_drift",
+                                      "work_energy_residual")
 #: Metrics the closed-loop kernels accumulate over the control samples, in their row order.
 KERNEL_METRICS: tuple[str, ...] = (
     "final_abs_gamma", "settle_time_gamma", "max_abs_theta_dot_error", "rms_theta_dot_error",
@@ -173,11 +174,14 @@ def _open_loop_numpy(c, p, x0, tau, dt, n):
     y = np.vstack([x0, np.zeros((1, N))])
     e0 = models.total_energy(x0, p)
     drift = np.zeros(N)
+    residual = np.zeros(N)
     with np.errstate(all="ignore"):
         for _ in range(n):
             y = _rk4_numpy(y, dt, p, tau, c)
-            drift = np.fmax(drift, np.abs(models.total_energy(y[:N_STATE], p) - y[N_STATE] - e0))
-    return y[:N_STATE], e0, drift
+            change = models.total_energy(y[:N_STATE], p) - e0
+            drift = np.fmax(drift, np.abs(change))
+            residual = np.fmax(residual, np.abs(change - y[N_STATE]))
+    return y[:N_STATE], e0, drift, residual
 
 
 # --------------------------------------------------------------------------------------
@@ -235,8 +239,10 @@ def simulate_open_loop_batch(
     Returns
     -------
     BatchResult
-        With :data:`OPEN_LOOP_METRICS`: the initial energy [J] and the largest
-        ``|E(t) - E0 - W(t)|`` over the RK4 steps (``W`` the motors' work; zero with no torque).
+        With :data:`OPEN_LOOP_METRICS`: the initial energy [J], the largest ``|E(t) - E0|`` over
+        the RK4 steps (absolute [J] and relative to ``|E0|``: the energy's change, which with
+        torques is also the motors' work ``W``) and the largest ``|E(t) - E0 - W(t)|`` (the
+        work-energy residual [J]: the same as the change with no torque).
     """
     x0 = _batch_states(x0)
     N = x0.shape[1]
@@ -244,17 +250,18 @@ def simulate_open_loop_batch(
     c = _coupling_array(model, N)
     backend = _resolve_backend(backend)
     if backend == "numpy":
-        final, e0, drift = _open_loop_numpy(c, params, x0, tau, dt, n)
+        final, e0, drift, residual = _open_loop_numpy(c, params, x0, tau, dt, n)
     else:
         k = _kernels()
         P = pack_params(params, N)
         t1 = np.broadcast_to(np.asarray(tau[0], float), (N,)).copy()
         t2 = np.broadcast_to(np.asarray(tau[1], float), (N,)).copy()
-        final, e0, drift = k["open_loop"](np.ascontiguousarray(x0), P, c, t1, t2, float(dt), int(n))
+        final, e0, drift, residual = k["open_loop"](np.ascontiguousarray(x0), P, c, t1, t2, float(dt), int(n))
     metrics = {
         "energy_initial": e0,
         "energy_max_abs_drift": drift,
         "energy_max_rel_drift": drift / np.abs(e0),
+        "work_energy_residual": residual,
     }
     finite = np.all(np.isfinite(final), axis=0)
     return BatchResult(final, metrics, float(t_end), float(dt), 1, backend, finite)

@@ -156,11 +156,14 @@ def energy_batch(X, P):
 
 @njit(cache=True)
 def open_loop(X0, P, C, T1, T2, h, n):
-    """``n`` RK4 steps of ``h`` for every case; returns final states, ``E0`` and max ``|E - E0 - W|``."""
+    """``n`` RK4 steps of ``h`` for every case; returns final states, ``E0``, max ``|E - E0|`` (the
+    energy's change: the motors' work ``W`` with torques) and max ``|E - E0 - W|`` (the
+    work-energy residual: zero up to the integration error for MM), over the steps."""
     N = X0.shape[1]
     final = np.empty((7, N))
     e0 = np.empty(N)
     drift = np.zeros(N)
+    residual = np.zeros(N)
     for k in range(N):
         cst = _constants(P, k)
         x, y, th, g, u, thd, gd = X0[0, k], X0[1, k], X0[2, k], X0[3, k], X0[4, k], X0[5, k], X0[6, k]
@@ -168,18 +171,24 @@ def open_loop(X0, P, C, T1, T2, h, n):
         E0 = _energy(g, u, thd, gd, cst)
         e0[k] = E0
         worst = 0.0
+        worst_w = 0.0
         for _ in range(n):
             x, y, th, g, u, thd, gd, w = _rk4(x, y, th, g, u, thd, gd, w, h, cst, C[k], T1[k], T2[k])
-            d = abs(_energy(g, u, thd, gd, cst) - w - E0)
+            change = _energy(g, u, thd, gd, cst) - E0
+            d, dw = abs(change), abs(change - w)
             if d > worst:
                 worst = d
-            if not math.isfinite(d):
+            if dw > worst_w:
+                worst_w = dw
+            if not math.isfinite(dw):
                 worst = math.nan
+                worst_w = math.nan
                 break
         drift[k] = worst
+        residual[k] = worst_w
         final[0, k], final[1, k], final[2, k], final[3, k] = x, y, th, g
         final[4, k], final[5, k], final[6, k] = u, thd, gd
-    return final, e0, drift
+    return final, e0, drift, residual
 
 
 # ------------------------------------------------------------------------------ closed loop
