@@ -194,3 +194,57 @@ def test_lqr_page_has_no_sliding_mode_words(tmp_path: Path) -> None:
     prose = _prose(html)
     assert 'id="sliding"' in html and "In the sliding-mode cases nothing regulates u" in prose
     assert "Zero dynamics" in prose and "How twbr implements the LQR" in prose and not _dangling(html)
+
+
+def _text(html: str) -> str:
+    """The page's words: no tags, no scripts (the player's data), whitespace collapsed."""
+    html = re.sub(r"<script.*?</script>", "", _prose(html), flags=re.S)
+    return re.sub(r"\s+", " ", re.sub(r"<[^>]+>", " ", html))
+
+
+HANGING = """\
+name: hanging
+params: {base: table5}
+initial_state: {x: 0, y: 0, theta: 0, gamma: pi, u: 0, theta_dot: 0, gamma_dot: 0}
+integration: {t_end: 0.5, sample_dt: 0.01}
+cases:
+  - {id: MM, model: modified}
+  - {id: CM, model: conventional}
+"""
+
+
+def test_a_robot_hanging_at_rest_gets_a_true_page(tmp_path: Path) -> None:
+    """E0 = 0 (the README's own example): the table showed inf, the captions 'drifts by inf of
+    E0 ... the integration settings are too loose', Fig. 6 (b) was an empty panel, and the path
+    'reverses 2 times' on sign flips of a u of 1e-18 m/s."""
+    text = _text(_page(tmp_path, HANGING))
+    assert "undefined (E0 = 0)" in text and "inf of E0" not in text and " inf " not in text.replace("max_step inf", "")
+    assert "too loose" not in text and "MM: E0 = 0 (at rest, the chassis straight down), so it has no relative drift" in text
+    assert "(b) its drift |E − E0| [J] (every case starts at E0 = 0" in text
+    assert "MM: the path stays at its start" in text and "reverses" not in text
+    assert reversals(np.array([1e-18, -1e-18, 2e-18, 1.0, -1.0])) == 1
+
+
+FAILING = """\
+name: failing
+params: {base: table5}
+initial_state: {x: 0, y: 0, theta: 0, gamma: 0.1, u: 0, theta_dot: 0, gamma_dot: 0}
+integration: {t_end: 1, sample_dt: 0.01}
+cases:
+  - {id: tight, model: modified, expect: conserved, tolerance: 1.0e-16}
+  - {id: boom, model: modified, tau: {tau1: {step: {at: 0.5, before: 0, after: 1.0e+200}}, tau2: 0}}
+"""
+
+
+def test_a_failed_simulation_is_said_as_one_not_as_a_failed_check(tmp_path: Path) -> None:
+    """A case whose integration failed was headed 'Checks FAILED', badged 'check failed' beside
+    'none declared', its energy caption blamed the tolerances, and its numbers (a normal force
+    of -8.7e249 N, a tilt of 3e62 rad) printed with every one of their digits."""
+    html = _page(tmp_path, FAILING)
+    text = _text(html)
+    assert "Simulation FAILED: boom; Checks FAILED: tight" in text
+    assert "simulation failed" in re.sub(r"\s+", " ", html)  # boom's badge
+    assert re.search(r"boom: the simulation failed at t = [0-9.]+ s; its energy up to there is drawn, and not "
+                     r"checked", text)
+    assert "the run until its simulation failed at t =" in text or "falls below zero" in text
+    assert not re.search(r"\d{16,}", text), re.search(r"\d{16,}", text)

@@ -90,10 +90,17 @@ def path_shape(x: np.ndarray, y: np.ndarray, per_turn: int = 64) -> Shape:
     return Shape(turns=float(turns), depth=depth, f_peak=f_peak, P3=P3)
 
 
+#: Forward speeds [m/s] below which a sign change of ``u`` is rounding, not a reversal (a
+#: robot at rest has u of order 1e-18 m/s, of either sign), and the distance [m] a path must
+#: leave its start by to be a path at all.
+SPEED_FLOOR = 1e-9
+STILL_M = 1e-9
+
+
 def reversals(u: np.ndarray) -> int:
-    """How often the forward speed ``u`` changes sign (exact zeros skipped): each is a cusp of
-    the drawn path, where the robot stops and backs along its heading."""
-    signs = np.sign(u[u != 0])
+    """How often the forward speed ``u`` changes sign (speeds within :data:`SPEED_FLOOR` of zero
+    skipped): each is a cusp of the drawn path, where the robot stops and backs along its heading."""
+    signs = np.sign(u[np.abs(u) > SPEED_FLOOR])
     return int(np.count_nonzero(signs[1:] != signs[:-1]))
 
 
@@ -101,6 +108,10 @@ def path_words(x: np.ndarray, y: np.ndarray, u: np.ndarray) -> str:
     """What the drawn path is, in words a report can print, from :func:`path_shape` and
     :func:`reversals`: "close to one circle" only when the path has no cusp, turns at least
     twice and its radius of curvature varies by less than :data:`CIRCLE_DEPTH` of its mean."""
+    reach = np.hypot(x - x[0], y - y[0])
+    if not np.any(reach > STILL_M):  # (NaN compares false: a path that left the numbers is no path)
+        if np.all(np.isfinite(reach)):
+            return f"stays at its start (it never moves {STILL_M:g} m from it)"
     n = reversals(u)
     if n:
         return (f"reverses {n} time{'s' if n != 1 else ''} (u changes sign, a cusp each time), so it is "

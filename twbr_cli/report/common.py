@@ -85,9 +85,19 @@ def fmt(value: Any, digits: int = 6) -> str:
     return str(value)
 
 
+def fixed(value: Any, digits: int = 3) -> str:
+    """``value`` with ``digits`` decimals, as a table of magnitudes reads best; beyond 1e9 (a run
+    that left the numbers: a normal force of -8.7e249 N printed 250 digits) or not finite, in
+    exponent form instead."""
+    v = float(value)
+    if math.isfinite(v) and abs(v) < 1e9:
+        return f"{v:.{digits}f}"
+    return f"{v:.{digits}e}" if math.isfinite(v) else fmt(v)
+
+
 ENV.filters["g"] = fmt
 ENV.filters["e"] = lambda v, d=3: f"{v:.{d}e}"
-ENV.filters["f"] = lambda v, d=3: f"{v:.{d}f}"
+ENV.filters["f"] = fixed
 
 
 def versions() -> dict[str, str]:
@@ -121,19 +131,21 @@ def stylesheet() -> str:
 
 
 def contact_sentence(result: ScenarioResult) -> str:
-    """One plain sentence per case: does the model's no-lift assumption hold along it?"""
+    """One plain sentence per case: does the model's no-lift assumption hold along it (along
+    what was computed, for a case whose simulation failed)?"""
     parts = []
     for c in result.cases:
         k = c.contact
+        forces = f"min N1 = {fixed(k['min_N1'], 2)} N, min N2 = {fixed(k['min_N2'], 2)} N"
+        span = ("the whole run" if c.failure is None else
+                f"the run until its simulation failed at t = {c.failure['t']:.6g} s")
         if k["first_lift_time"] is None:
-            parts.append(f"{c.case_id} ({c.model.short}): both wheels stay loaded for the whole run "
-                         f"(min N1 = {k['min_N1']:.2f} N, min N2 = {k['min_N2']:.2f} N), so the model's "
-                         "no-lift assumption holds along it.")
+            parts.append(f"{c.case_id} ({c.model.short}): both wheels stay loaded for {span} "
+                         f"({forces}), so the model's no-lift assumption holds along it.")
         else:
             parts.append(f"{c.case_id} ({c.model.short}): the normal force on wheel {k['first_lift_wheel']} "
                          f"falls below zero at t = {k['first_lift_time']:.3f} s "
-                         f"(min N1 = {k['min_N1']:.2f} N, "
-                         f"min N2 = {k['min_N2']:.2f} N): there the ground would have to pull the wheel "
+                         f"({forces}): there the ground would have to pull the wheel "
                          "down, so a real robot would lift that wheel and the model's no-lift assumption "
                          "fails; the rest of this trajectory is what the equations give, not what a real "
                          "robot would do.")

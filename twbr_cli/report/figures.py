@@ -309,25 +309,39 @@ def fig5_zoom(results: Sequence[Drawable], span: float = ZOOM_S) -> Figure:
     return fig
 
 
+def energy_drift_absolute(results: Sequence[Drawable]) -> bool:
+    """Whether Fig. 6 (b) draws the absolute drift ``|E - E0|`` [J]: when no case has a relative
+    one (every E0 = 0, e.g. at rest hanging straight down), instead of an empty panel."""
+    return all(r.energy_series[0] == 0 for r in results)
+
+
 def fig6_energy(results: Sequence[Drawable]) -> Figure:
     """Fig. 6: total energy against time, and ``|E - E0| / |E0|`` on a log axis."""
     fig = _new(WIDE, 4.0)
     ax_e, ax_d = fig.subplots(1, 2)
     n_col = columns(fig, 2)
+    absolute = energy_drift_absolute(results)
     for r, st in zip(results, _style(results)):
         # MM drawn above CM: its flat line would otherwise hide under CM's oscillation.
         z = 3 if r.model is Model.MODIFIED else 2
         dense_line(ax_e, r.t, r.energy_series, n_col, linewidth=1.4 if z == 3 else 0.7, zorder=z, **st)
-        with np.errstate(divide="ignore", invalid="ignore"):  # E0 = 0: no relative drift, not drawn
-            rel = np.abs(r.energy_series - r.energy_series[0]) / abs(r.energy_series[0])
-        dense_line(ax_d, r.t, np.maximum(rel, DRIFT_FLOOR), n_col, linewidth=0.7, zorder=z, **st)
+        drift = np.abs(r.energy_series - r.energy_series[0])
+        if not absolute:
+            if r.energy_series[0] == 0:  # E0 = 0: no relative drift (the page says so)
+                continue
+            drift = drift / abs(r.energy_series[0])
+        dense_line(ax_d, r.t, np.maximum(drift, DRIFT_FLOOR), n_col, linewidth=0.7, zorder=z, **st)
     ax_e.set_xlabel("t [s]")
     ax_e.set_ylabel("E = T + U [J]")
     ax_e.set_title("(a) total energy", loc="left", fontsize=10)
     ax_d.set_yscale("log")
     ax_d.set_xlabel("t [s]")
-    ax_d.set_ylabel(r"$|E - E_0| / E_0$")
-    ax_d.set_title(f"(b) relative drift (floor {DRIFT_FLOOR:.0e})", loc="left", fontsize=10)
+    if absolute:
+        ax_d.set_ylabel(r"$|E - E_0|$ [J]")
+        ax_d.set_title(f"(b) drift, E0 = 0 (floor {DRIFT_FLOOR:.0e} J)", loc="left", fontsize=10)
+    else:
+        ax_d.set_ylabel(r"$|E - E_0| / E_0$")
+        ax_d.set_title(f"(b) relative drift (floor {DRIFT_FLOOR:.0e})", loc="left", fontsize=10)
     legend_above(fig)
     for ax in (ax_e, ax_d):
         _finish(ax)

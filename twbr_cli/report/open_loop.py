@@ -15,7 +15,7 @@ from ..dynamics.params import PARAM_DOC, PARAM_KEYS
 from ..dynamics.state import STATE_LABELS, STATE_UNITS, Idx
 from ..records import ScenarioResult
 from . import figures
-from .common import contact_sentence, fmt, generated, render_page, stylesheet, versions
+from .common import contact_sentence, fixed, fmt, generated, render_page, stylesheet, versions
 from .player import player_html
 
 
@@ -77,12 +77,21 @@ def captions(result: ScenarioResult) -> dict[str, Any]:
     mm_drift = min((c.energy["max_rel_drift"] for c in undriven_mm), default=None)
     for c in result.cases:
         x, s = c.states, c.case.settings
-        path.append(f"{c.case_id}: the path {path_words(x[Idx.x], x[Idx.y], x[Idx.u])}.")
-        ranges.append(f"in {c.case_id} θ̇ spans [{x[Idx.theta_dot].min():.2f}, {x[Idx.theta_dot].max():.2f}] "
-                      f"rad/s and γ [{x[Idx.gamma].min():.2f}, {x[Idx.gamma].max():.2f}] rad")
+        until = "" if c.failure is None else f" until the simulation failed at t = {c.failure['t']:.6g} s"
+        path.append(f"{c.case_id}: the path{until} {path_words(x[Idx.x], x[Idx.y], x[Idx.u])}.")
+        ranges.append(f"in {c.case_id}{until} θ̇ spans [{fixed(x[Idx.theta_dot].min(), 2)}, "
+                      f"{fixed(x[Idx.theta_dot].max(), 2)}] rad/s and γ [{fixed(x[Idx.gamma].min(), 2)}, "
+                      f"{fixed(x[Idx.gamma].max(), 2)}] rad")
         rel = c.energy["max_rel_drift"]
         driven = torques_text(c.case)
-        if driven is not None:
+        if c.failure is not None:
+            energy.append(f"{c.case_id}: the simulation failed at t = {c.failure['t']:.6g} s; its energy "
+                          "up to there is drawn, and not checked.")
+        elif c.energy["initial_total"] == 0:
+            energy.append(f"{c.case_id}: E0 = 0 (at rest, the chassis straight down), so it has no "
+                          "relative drift; its energy stays within "
+                          f"{c.energy['max_abs_drift']:.1e} J of E0.")
+        elif driven is not None:
             residual = c.metrics.get("max_rel_work_energy_residual") if c.metrics else None
             balance = ("" if residual is None else
                        f"; E − E0 − W, the work-energy residual, stays within {residual:.1e} of E0")
@@ -168,6 +177,7 @@ def render_open_loop(
         generated=generated(),
         css=stylesheet(),
         drift_floor=figures.DRIFT_FLOOR,
+        energy_absolute=figures.energy_drift_absolute(result.cases),
         contact_sentence=contact_sentence(result),
         contact_zoom=CONTACT_ZOOM_S,
         paper=s.paper_declared,
