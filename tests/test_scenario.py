@@ -233,3 +233,12 @@ def test_file_problems_carry_the_path(tmp_path: Path) -> None:
     with pytest.raises(InputError) as info:
         load_scenario(path)
     assert info.value.problems == [f"{path}:4: params.h: must be positive, got 0"]
+
+
+@pytest.mark.parametrize("rtol", ["1", "10"])
+def test_an_rtol_of_one_or_more_is_refused(rtol: str) -> None:
+    """rtol: 10 was accepted; DOP853 then failed at the first step ('Required step size is less
+    than spacing between numbers') and the page called it a simulation failure."""
+    text = VALID.replace("  - id: CM\n", f"  - id: CM\n    integration: {{rtol: {rtol}}}\n")
+    problems = problems_of(text)
+    assert len(problems) == 1 and "rtol must be below 1 (a relative error of 100 % or more)" in problems[0], problems

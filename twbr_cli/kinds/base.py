@@ -148,7 +148,7 @@ SETTINGS_TABLE: tuple[Key, ...] = (
     Key("t_end", "number > 0", f"{_SETTINGS.t_end:g}", "final time (the run starts at 0)", unit="s"),
     Key("sample_dt", "number > 0", f"{_SETTINGS.sample_dt:g}", "interval of the output samples", unit="s"),
     Key("method", "string", _SETTINGS.method, "solve_ivp method", choices=SOLVER_METHODS),
-    Key("rtol", "number > 0", f"{_SETTINGS.rtol:g}", "relative tolerance of the integrator"),
+    Key("rtol", "number in (0, 1)", f"{_SETTINGS.rtol:g}", "relative tolerance of the integrator"),
     Key("atol", "number > 0", f"{_SETTINGS.atol:g}", "absolute tolerance of the integrator"),
     Key("max_step", "number > 0 or .inf", f"{_SETTINGS.max_step:g}", "largest integrator step", unit="s"),
 )

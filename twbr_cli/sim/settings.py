@@ -69,6 +69,8 @@ class IntegrationSettings:
             value = getattr(self, key)
             if not (value > 0):
                 raise ValueError(f"{key} must be positive, got {value!r}")
+        if not self.rtol < 1:  # scipy accepts it; the integrator then fails, or takes any step
+            raise ValueError(f"rtol must be below 1 (a relative error of 100 % or more), got {self.rtol!r}")
         if self.sample_dt > self.t_end:
             raise ValueError(f"sample_dt ({self.sample_dt}) must not exceed t_end ({self.t_end})")
 
