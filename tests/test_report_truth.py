@@ -248,3 +248,25 @@ def test_a_failed_simulation_is_said_as_one_not_as_a_failed_check(tmp_path: Path
                      r"checked", text)
     assert "the run until its simulation failed at t =" in text or "falls below zero" in text
     assert not re.search(r"\d{16,}", text), re.search(r"\d{16,}", text)
+
+
+OVERRIDES = """\
+name: overrides
+params: {base: table5}
+initial_state: {x: 0, y: 0, theta: 0, gamma: pi/2, u: 4, theta_dot: pi/5, gamma_dot: pi/10}
+integration: {t_end: 0.4, sample_dt: 0.01}
+cases:
+  - {id: MM-loose, model: modified, integration: {rtol: 1.0e-4, atol: 1.0e-6, t_end: 0.8, method: RK45}}
+  - {id: CM, model: conventional, integration: {sample_dt: 0.05}, initial_state: {u: 2}}
+"""
+
+
+def test_a_cases_own_integration_settings_are_on_its_page(tmp_path: Path) -> None:
+    """A case's integration: {rtol, t_end, method} was in no table, and the path caption said
+    'over 0.4 s' of a case that ran 0.8 s."""
+    text = _text(_page(tmp_path, OVERRIDES))
+    assert "method DOP853 MM-loose : RK45" in text
+    assert "rtol / atol 1e-10 / 1e-10 MM-loose : 0.0001 / 1e-06" in text
+    assert "t_end / sample_dt 0.4 s / 0.01 s MM-loose : 0.8 s / 0.01 s CM : 0.4 s / 0.05 s" in text
+    assert "path (x, y) over 0.4 s (MM-loose: 0.8 s)" in text
+    assert re.search(r"u 4 m/s CM : 2", text)

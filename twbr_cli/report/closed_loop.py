@@ -25,9 +25,18 @@ from ..control.sliding_mode import GAIN_KEYS, ControllerConfig
 from ..dynamics import models
 from ..dynamics.models import Model
 from ..dynamics.params import PARAM_DOC, PARAM_KEYS
-from ..dynamics.state import STATE_LABELS, STATE_UNITS, Idx
+from ..dynamics.state import Idx
 from ..sim.metrics import GAMMA_TOL, TRACKING_FROM
-from .common import contact_sentence, generated, render_page, stylesheet, versions
+from .common import (
+    contact_sentence,
+    generated,
+    render_page,
+    settings_rows,
+    span_words,
+    state_rows,
+    stylesheet,
+    versions,
+)
 from .figures import collect, draw, start_drawing
 from .figures_closed import DRAW_ORDER, FIGURES, RESIDUAL_FLOOR, chatter_zoom, styles
 from .lqr import lqr_context, lqr_rows
@@ -170,8 +179,6 @@ def render_closed_loop(
                 overrides[f"{c.case_id} controller"] = getattr(c.case.controller.params, key)
         param_rows.append({"key": key, "value": getattr(base, key), "unit": unit, "meaning": meaning,
                            "overrides": overrides})
-    state_rows = [{"key": k, "value": float(s.x0[i]), "unit": STATE_UNITS[k]}
-                  for i, k in enumerate(STATE_LABELS)]
     page = dict(
         s=s,
         result=result,
@@ -186,7 +193,9 @@ def render_closed_loop(
         smc=smc,
         has_lqr="lqr" in laws,
         param_rows=param_rows,
-        state_rows=state_rows,
+        state_rows=state_rows(result),
+        span=span_words(result),
+        run_rows={r["key"]: r for r in settings_rows(result)},
         errata=[e for e in errata.ERRATA if e.id in CONTROL_ERRATA],
         gamma_tol=GAMMA_TOL,
         tracking_from=TRACKING_FROM,

@@ -24,6 +24,7 @@ import jinja2
 import numpy as np
 
 from .. import __version__
+from ..dynamics.state import STATE_LABELS, STATE_UNITS
 from ..records import ScenarioResult
 
 
@@ -128,6 +129,41 @@ def render_page(template: str, **context: Any) -> str:
 def stylesheet() -> str:
     """The stylesheet every page inlines (pages open from disk, no network)."""
     return ENV.loader.get_source(ENV, "style.css")[0]
+
+
+def state_rows(result: ScenarioResult) -> list[dict[str, Any]]:
+    """The Initial state table: each state's scenario value, and the cases that start elsewhere
+    (``overrides``: case id -> value)."""
+    x0 = result.scenario.x0
+    rows = []
+    for i, key in enumerate(STATE_LABELS):
+        per_case = {c.case_id: float(c.case.x0[i]) for c in result.cases if c.case.x0[i] != x0[i]}
+        rows.append({"key": key, "value": float(x0[i]), "unit": STATE_UNITS[key], "overrides": per_case})
+    return rows
+
+
+def settings_rows(result: ScenarioResult) -> list[dict[str, Any]]:
+    """The Integration table: each setting the scenario's value, and the cases that set another
+    (``overrides``: case id -> value, as the parameter and initial-state tables show theirs)."""
+    def words(st: Any) -> dict[str, str]:
+        return {"method": st.method, "rtol / atol": f"{fmt(st.rtol)} / {fmt(st.atol)}",
+                "max_step": f"{fmt(st.max_step)} s",
+                "t_end / sample_dt": f"{fmt(st.t_end)} s / {fmt(st.sample_dt)} s"}
+
+    base = words(result.scenario.settings)
+    per_case = {c.case_id: words(c.case.settings) for c in result.cases}
+    return [{"key": key, "value": value,
+             "overrides": {cid: w[key] for cid, w in per_case.items() if w[key] != value}}
+            for key, value in base.items()]
+
+
+def span_words(result: ScenarioResult) -> str:
+    """How long the drawn runs are: ``"4 s"``, or ``"4 s (MM-loose: 8 s)"`` when a case sets
+    its own t_end."""
+    base = result.scenario.settings.t_end
+    other = [f"{c.case_id}: {fmt(float(c.case.settings.t_end))} s" for c in result.cases
+             if c.case.settings.t_end != base]
+    return f"{fmt(float(base))} s" + (f" ({', '.join(other)})" if other else "")
 
 
 def contact_sentence(result: ScenarioResult) -> str:

@@ -12,10 +12,21 @@ from ..analysis.ledger import CLAIMS
 from ..analysis.pathshape import path_words
 from ..dynamics import models
 from ..dynamics.params import PARAM_DOC, PARAM_KEYS
-from ..dynamics.state import STATE_LABELS, STATE_UNITS, Idx
+from ..dynamics.state import Idx
 from ..records import ScenarioResult
 from . import figures
-from .common import contact_sentence, fixed, fmt, generated, render_page, stylesheet, versions
+from .common import (
+    contact_sentence,
+    fixed,
+    fmt,
+    generated,
+    render_page,
+    settings_rows,
+    span_words,
+    state_rows,
+    stylesheet,
+    versions,
+)
 from .player import player_html
 
 
@@ -28,15 +39,6 @@ def _param_rows(result: ScenarioResult) -> list[dict[str, Any]]:
                     if getattr(c.case.params, key) != getattr(base, key)}
         rows.append({"key": key, "value": getattr(base, key), "unit": unit, "meaning": meaning,
                      "overrides": per_case})
-    return rows
-
-
-def _state_rows(result: ScenarioResult) -> list[dict[str, Any]]:
-    x0 = result.scenario.x0
-    rows = []
-    for i, key in enumerate(STATE_LABELS):
-        per_case = {c.case_id: float(c.case.x0[i]) for c in result.cases if c.case.x0[i] != x0[i]}
-        rows.append({"key": key, "value": float(x0[i]), "unit": STATE_UNITS[key], "overrides": per_case})
     return rows
 
 
@@ -171,12 +173,14 @@ def render_open_loop(
         colours={m.short: c for m, c in figures.MODEL_COLOURS.items()},
         paper_rows=paper_rows,
         param_rows=_param_rows(result),
-        state_rows=_state_rows(result),
+        state_rows=state_rows(result),
         errata=errata.ERRATA,
         versions=versions(),
         generated=generated(),
         css=stylesheet(),
         drift_floor=figures.DRIFT_FLOOR,
+        settings_rows=settings_rows(result),
+        span=span_words(result),
         energy_absolute=figures.energy_drift_absolute(result.cases),
         contact_sentence=contact_sentence(result),
         contact_zoom=CONTACT_ZOOM_S,
