@@ -270,3 +270,19 @@ def test_a_cases_own_integration_settings_are_on_its_page(tmp_path: Path) -> Non
     assert "t_end / sample_dt 0.4 s / 0.01 s MM-loose : 0.8 s / 0.01 s CM : 0.4 s / 0.05 s" in text
     assert "path (x, y) over 0.4 s (MM-loose: 0.8 s)" in text
     assert re.search(r"u 4 m/s CM : 2", text)
+
+
+def test_the_controller_section_gives_the_cases_own_tilt_reference() -> None:
+    """A case with gamma_d = 0.2 read 'gamma_d is constant (0 here ...)' in 'How twbr implements
+    the controller'."""
+    from types import SimpleNamespace
+
+    from twbr_cli.report.closed_loop import OPEN_CHOICES, open_choices
+
+    def case(cid: str, gamma_d: float) -> SimpleNamespace:
+        return SimpleNamespace(case_id=cid, case=SimpleNamespace(controller=SimpleNamespace(gamma_d=gamma_d)))
+
+    assert open_choices([case("a", 0.0), case("b", 0.0)]) == OPEN_CHOICES
+    refs = dict(open_choices([case("lean", 0.2), case("fast", 0.0)]))["References"]
+    assert refs.startswith("γ_d is constant (per case: 0.2 rad in lean, 0 rad in fast; γ̇_d = γ̈_d = 0)")
+    assert dict(open_choices([case("lean", 0.2)]))["References"].startswith("γ_d is constant (0.2 rad here;")

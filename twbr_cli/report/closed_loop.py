@@ -29,6 +29,7 @@ from ..dynamics.state import Idx
 from ..sim.metrics import GAMMA_TOL, TRACKING_FROM
 from .common import (
     contact_sentence,
+    fmt,
     generated,
     render_page,
     settings_rows,
@@ -91,6 +92,21 @@ OPEN_CHOICES: tuple[tuple[str, str], ...] = (
     ("Plant integration", "Classical RK4 with the torques held over each sample (substeps per sample), "
      "the motor work W integrated alongside; held to solve_ivp (DOP853) in tests/test_control.py."),
 )
+
+
+def open_choices(cases: Any) -> tuple[tuple[str, str], ...]:
+    """:data:`OPEN_CHOICES` with the tilt reference these sliding-mode cases use (0 in the paper's
+    and most studies; a case may set its own ``gamma_d``)."""
+    values = {c.case_id: float(c.case.controller.gamma_d) for c in cases
+              if getattr(c.case.controller, "law", "sliding_mode") != "lqr"}
+    if set(values.values()) <= {0.0}:
+        return OPEN_CHOICES
+    same = len(set(values.values())) == 1
+    here = (f"{fmt(next(iter(values.values())))} rad here" if same else
+            "per case: " + ", ".join(f"{fmt(v)} rad in {cid}" for cid, v in values.items()))
+    refs = OPEN_CHOICES[0][1].replace("γ_d is constant (0 here, so γ̇_d = γ̈_d = 0)",
+                                      f"γ_d is constant ({here}; γ̇_d = γ̈_d = 0)")
+    return ((OPEN_CHOICES[0][0], refs),) + OPEN_CHOICES[1:]
 
 
 #: How twbr runs an LQR case (control/lqr.py), shown instead of / beside :data:`OPEN_CHOICES`.
@@ -188,7 +204,8 @@ def render_closed_loop(
         gain_keys=GAIN_KEYS,
         fig_format=fig_format,
         contrast=_contrast(cases),
-        open_choices=OPEN_CHOICES if smc else (),
+        open_choices=open_choices(cases) if smc else (),
+        gamma_d_set=any(float(getattr(c.case.controller, "gamma_d", 0.0)) != 0.0 for c in cases),
         lqr_choices=LQR_CHOICES if "lqr" in laws else (),
         smc=smc,
         has_lqr="lqr" in laws,
