@@ -84,3 +84,15 @@ def test_matplotlibs_own_fonts_are_used_whatever_its_font_cache_lists() -> None:
     found = font_manager.fontManager.findfont(font_manager.FontProperties(family="STIXGeneral"),
                                               fallback_to_default=False)
     assert Path(found).name.startswith("STIXGeneral")
+
+
+def test_up_to_sixteen_cases_of_one_model_are_told_apart() -> None:
+    """Ten MM cases were drawn in four line styles of one blue: MM1, MM5 and MM9 looked the same."""
+    from types import SimpleNamespace
+
+    from twbr_cli.dynamics.models import Model
+
+    results = [SimpleNamespace(case_id=f"MM{i}", model=Model.MODIFIED) for i in range(16)]
+    looks = [(s["color"], s["linestyle"]) for s in figures._style(results)]
+    assert len(set(looks)) == 16
+    assert looks[0] == (figures.MODEL_COLOURS[Model.MODIFIED], "-")  # the first four as before

@@ -35,6 +35,7 @@ import matplotlib
 
 matplotlib.use("Agg")  # no display, whatever the environment says
 import numpy as np  # noqa: E402
+from matplotlib import colors as mcolors  # noqa: E402
 from matplotlib import font_manager  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
@@ -94,15 +95,29 @@ class Drawable(Protocol):
     energy_series: np.ndarray
 
 
+def variant(colour: str, k: int) -> dict[str, str]:
+    """The ``k``-th case of one colour (0, 1, ...): the first four in :data:`_EXTRA_STYLES`' line
+    styles, each further four in a darker, then a lighter, then a darker... shade of it, so
+    that up to 16 cases of one model stay apart (ten MM cases were four styles repeated)."""
+    level = k // len(_EXTRA_STYLES)
+    if level:
+        towards = (0.0, 0.0, 0.0) if level % 2 else (1.0, 1.0, 1.0)
+        mix = 0.3 * ((level + 1) // 2)
+        rgb = [(1 - mix) * c + mix * t for c, t in zip(mcolors.to_rgb(colour), towards)]
+        colour = mcolors.to_hex(rgb)
+    return {"color": colour, "linestyle": _EXTRA_STYLES[k % len(_EXTRA_STYLES)]}
+
+
 def _style(results: Sequence[Drawable]) -> list[dict]:
-    """Colour by model; a second case of the same model gets another line style."""
+    """Colour by model; a further case of the same model gets another line style or shade
+    (:func:`variant`)."""
     seen: dict[Model, int] = {}
     styles = []
     for r in results:
         k = seen.get(r.model, 0)
         seen[r.model] = k + 1
         styles.append({
-            "color": MODEL_COLOURS[r.model], "linestyle": _EXTRA_STYLES[k % len(_EXTRA_STYLES)],
+            **variant(MODEL_COLOURS[r.model], k),
             "label": f"{r.case_id} ({r.model.short})" if r.case_id != r.model.short else r.case_id,
         })
     return styles

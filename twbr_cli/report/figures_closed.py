@@ -27,8 +27,6 @@ from ..sim.metrics import GAMMA_TOL, TRACKING_FROM
 from . import figures
 from .figures import WIDE, chatter_band, columns, dense_line, legend_above
 
-_STYLES = ("-", "--", ":", "-.")
-
 #: Smallest |residual| drawn on the log axis of the work-energy figure [J].
 RESIDUAL_FLOOR = 1e-14
 #: Span [s] of the close-up of the chattering signals (torques, sliding variables).
@@ -61,10 +59,9 @@ def styles(results: Sequence[Any]) -> list[dict[str, Any]]:
         k = seen.get((law, m), 0)
         seen[(law, m)] = k + 1
         if law == "lqr":
-            out.append({"color": LQR_COLOURS[m], "linestyle": _STYLES[k % len(_STYLES)],
-                        "label": f"{r.case_id} (LQR on {m.short})"})
+            out.append({**figures.variant(LQR_COLOURS[m], k), "label": f"{r.case_id} (LQR on {m.short})"})
             continue
-        out.append({"color": figures.MODEL_COLOURS[m], "linestyle": _STYLES[k % len(_STYLES)],
+        out.append({**figures.variant(figures.MODEL_COLOURS[m], k),
                     "label": f"{r.case_id} ({m.short} controller)"})
     return out
 
