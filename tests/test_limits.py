@@ -69,6 +69,9 @@ def refused(tmp_path: Path, text: str | None = None, path: Path | None = None, c
     (lambda t: t.replace("theta_dot: pi/5", "theta_dot: 1.0e+8"), r":30: initial_state.theta_dot: asks for"),
     (lambda t: t.replace("u: 4", "u: 1.0e+170"), r":29: initial_state.u: the initial energy overflows"),
     (lambda t: t.replace("u: 4", "u: 1.0e+60"), r":29: initial_state.u: asks for .* turns .*sqrt"),
+    # a case's own t_end is named, not the top level's state it shares with the other case
+    (lambda t: t.replace("  - id: CM\n", "  - id: CM\n    integration: {t_end: 3.0e+6, sample_dt: 10}\n"),
+     r":\d+: cases\[1\]\.integration\.t_end: asks for .* turns"),
     (lambda t: t.replace("    model: modified\n", "    model: modified\n    tau: [1.0e+300, 1.0e+300]\n"
                          "    expect: work-energy\n", 1).replace("    expect: conserved\n", "", 1),
      r"cases\[0\]: the accelerations at t = 0 overflow|asks for .* turns"),

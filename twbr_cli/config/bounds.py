@@ -41,21 +41,25 @@ def _given(holders: tuple[Node | None, ...], section: str, key: str) -> Node | N
 
 
 def _blame(problems: Problems, case_node: Node, top: Node, section: str, keys: tuple[str, ...],
-           message: str) -> None:
-    """Report ``message`` at the first of ``keys`` the file sets (case first), else at the case."""
-    for key in keys:
-        node = _given((case_node, top), section, key)
-        if node is not None:
-            problems.add(node, node.path, message)
-            return
+           message: str, also: tuple[tuple[str, str], ...] = ()) -> None:
+    """Report ``message`` at the first of ``keys`` (then of ``also``, more ``(section, key)``
+    that enter the bound) the case itself sets, else the first the top level sets, else at the
+    case: a case's own t_end of 3e6 s is named, not the top level's u it shares with others."""
+    candidates = tuple((section, key) for key in keys) + also
+    for holder in (case_node, top):
+        for sec, key in candidates:
+            node = _given((holder,), sec, key)
+            if node is not None:
+                problems.add(node, node.path, message)
+                return
     problems.add(case_node, f"{case_node.path}.{section}.{keys[0]}", message)
 
 
 def _check(problems: Problems, case_node: Node, top: Node, section: str, keys: tuple[str, ...],
-           name: str, value: float, detail: str) -> bool:
+           name: str, value: float, detail: str, also: tuple[tuple[str, str], ...] = ()) -> bool:
     why = limits.exceeds(name, value, detail)
     if why:
-        _blame(problems, case_node, top, section, keys, why)
+        _blame(problems, case_node, top, section, keys, why, also)
     return why is None
 
 
@@ -120,7 +124,7 @@ def _check_state(case: Case, case_node: Node, top: Node, problems: Problems) -> 
         how = f"sqrt(|{fastest}| at t = 0) {rates[fastest]:g} rad/s"
         keys = ("u", "theta_dot", "gamma_dot")
     _check(problems, case_node, top, "initial_state", keys, "turns", turns,
-           f"t_end {case.settings.t_end:g} s * {how} / 2 pi")
+           f"t_end {case.settings.t_end:g} s * {how} / 2 pi", also=(("integration", "t_end"),))
 
 
 def check_sweep(problems: Problems, n_samples: int, where: Node, path: str) -> bool:
