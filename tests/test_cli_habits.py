@@ -277,3 +277,22 @@ def test_a_librarys_logged_warning_is_one_line_and_said_once(capsys) -> None:
         log.removeHandler(handler)
     assert capsys.readouterr().err == ("warning: findfont: Font family ['cmr10'] not found. Falling back to "
                                        "DejaVu Sans.\nwarning: another\n")
+
+
+@pytest.mark.parametrize(("args", "line"), [
+    (["foo"], "error: No such command 'foo'. (see 'twbr -h')"),
+    (["--bogus"], "error: No such option: --bogus (see 'twbr -h')"),
+    (["run"], "error: Missing argument 'scenario'. (see 'twbr run -h')"),
+    (["derive", "--format", "pdf"], "error: Invalid value for '--format': "),
+    (["export", "mjcf"], "error: Missing argument 'scenario'. (see 'twbr export mjcf -h')"),
+])
+def test_a_usage_error_is_one_line(args: list[str], line: str) -> None:
+    """A usage error was the usage line, a hint and a five-line box; it is one line, as every
+    other bad input, exit 2."""
+    from typer.testing import CliRunner
+
+    from twbr_cli.cli import app
+
+    res = CliRunner().invoke(app, args, prog_name="twbr")
+    assert res.exit_code == 2, res.output
+    assert len(res.stderr.strip().splitlines()) == 1 and res.stderr.startswith(line), res.stderr

@@ -57,6 +57,10 @@ def _kept(text: str) -> None:
 #: package (here it came with dask, and a plain ``pip install`` had no ``twbr`` at all).
 _CLICK_OWN = (typer.Exit, typer.Abort,
               next(k for k in typer.BadParameter.__mro__ if k.__name__ == "ClickException"))
+#: Its usage errors (no such command or option, a missing argument, a bad value): said as one
+#: line ``error: MESSAGE (see 'twbr run -h')``, exit 2, as every other bad input is, instead of
+#: the usage line, a hint and a five-line box.
+_USAGE_ERROR = next(k for k in typer.BadParameter.__mro__ if k.__name__ == "UsageError")
 
 
 #: The hold :func:`main` puts on Ctrl-C, SIGTERM and SIGHUP until a command starts (empty once
@@ -96,11 +100,21 @@ class _OneErrorPath(TyperGroup):
             cmd.invoke, cmd._twbr_releases = released, True
         return cmd
 
+    def parse_args(self, ctx: typer.Context, args: list[str]) -> list[str]:
+        """The group's own options (``twbr --bogus``): a usage error is one line, as a command's."""
+        try:
+            return super().parse_args(ctx, args)
+        except _USAGE_ERROR as err:
+            _usage_error(err, ctx)
+            raise  # (not reached)
+
     def invoke(self, ctx: typer.Context) -> Any:
         _KEPT.clear()
         try:
             return super().invoke(ctx)
-        except _CLICK_OWN:  # usage errors, --help, typer.Exit: click's own paths, as they were
+        except _USAGE_ERROR as err:
+            _usage_error(err, ctx)
+        except _CLICK_OWN:  # --help, typer.Exit, typer.Abort: click's own paths, as they were
             raise
         except TwbrError as err:
             if isinstance(err.exit_code, int) and err.exit_code == EXIT_INTERRUPTED:
@@ -124,6 +138,16 @@ class _OneErrorPath(TyperGroup):
             _say(f"internal error ({type(err).__name__}: {_first_line(err)}); this is a bug in twbr: "
                  "run again with twbr --debug ... for the traceback, and report it")
             raise typer.Exit(EXIT_INTERNAL) from None
+
+
+def _usage_error(err: Exception, ctx: typer.Context) -> None:
+    """Say a usage error in one line naming the help to read, and end with its code (2); a
+    group called without its command (its help, click's NoArgsIsHelpError) goes on as click's."""
+    if type(err).__name__ == "NoArgsIsHelpError":
+        raise err
+    where = getattr(err, "ctx", None) or ctx
+    _say(f"{' '.join(err.format_message().split())} (see '{where.command_path} -h')")
+    raise typer.Exit(getattr(err, "exit_code", 2)) from None
 
 
 def _first_line(err: BaseException) -> str:
