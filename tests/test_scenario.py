@@ -242,3 +242,26 @@ def test_an_rtol_of_one_or_more_is_refused(rtol: str) -> None:
     text = VALID.replace("  - id: CM\n", f"  - id: CM\n    integration: {{rtol: {rtol}}}\n")
     problems = problems_of(text)
     assert len(problems) == 1 and "rtol must be below 1 (a relative error of 100 % or more)" in problems[0], problems
+
+
+def test_on_eq14_a_cases_own_wheel_keeps_eq14s_wheel_inertia() -> None:
+    """base: eq14 sets I_1w = m_w r_w^2/2; a case's params: {m_w: 2, r_w: 0.5} kept the top
+    level's I_1w (0.0479 instead of 0.25) while its page still said 'base: eq14'."""
+    from twbr_cli.config.scenario import parse_scenario
+
+    text = """\
+name: w
+params: {base: eq14}
+initial_state: {x: 0, y: 0, theta: 0, gamma: 0.1, u: 0, theta_dot: 0, gamma_dot: 0}
+integration: {t_end: 0.1, sample_dt: 0.01}
+cases:
+  - {id: a, model: modified}
+  - {id: b, model: modified, params: {m_w: 2, r_w: 0.5}}
+  - {id: c, model: modified, params: {m_w: 2, I_1w: 0.01}}
+"""
+    a, b, c = (case.params for case in parse_scenario(text, "w.yaml").cases)
+    assert a.I_1w == pytest.approx(0.5 * a.m_w * a.r_w**2)
+    assert b.I_1w == pytest.approx(0.25)
+    assert c.I_1w == 0.01  # set by the case: kept
+    table5 = parse_scenario(text.replace("base: eq14", "base: table5"), "w.yaml").cases
+    assert table5[1].params.I_1w == table5[0].params.I_1w  # Table 5's I_1w is a number of its own

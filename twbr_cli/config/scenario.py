@@ -200,7 +200,9 @@ def parse_scenario(text: str, source: str = "<scenario>", force: bool | None = N
     settings = parse_settings(top.get("integration"), problems)
     paper, reproduces, claims = _parse_paper(top["paper"], problems) if "paper" in top else ({}, "", ())
     sections = {key: parse(top[key], problems) for key, parse in _SECTIONS.items() if key in top}
-    ctx = CaseContext(params=params, x0=x0, settings=settings, sections=sections)
+    disc = (base == "eq14" and isinstance(top["params"].value, dict) and "I_1w" not in top["params"].value
+            if "params" in top else False)
+    ctx = CaseContext(params=params, x0=x0, settings=settings, sections=sections, disc_wheels=disc)
 
     cases: list[Case] = []
     if "cases" in top:

@@ -97,7 +97,10 @@ STATE_TABLE: tuple[Key, ...] = tuple(
 
 
 def parse_params(node: Node, problems: Problems, base: RobotParams | None,
-                  allow_base: bool) -> tuple[RobotParams | None, str]:
+                  allow_base: bool, disc_wheels: bool = False) -> tuple[RobotParams | None, str]:
+    """``params:`` on ``base`` (top level: on ``base:``'s set). ``disc_wheels``: the scenario is
+    on eq14 with I_1w left to it, so overrides of m_w or r_w (a case's, a controller's) keep
+    eq. (14)'s I_1w = m_w r_w^2/2 unless they set I_1w themselves."""
     allowed = set(PARAM_KEYS) | ({"base"} if allow_base else set())
     mapping = read_mapping(node, problems, allowed)
     if mapping is None:
@@ -116,6 +119,8 @@ def parse_params(node: Node, problems: Problems, base: RobotParams | None,
         params = start.replace(**changes)
         if allow_base and base_name == "eq14" and "I_1w" not in changes:
             params = params.with_disc_wheels()  # eq. (14)'s I_1w = m_w r_w^2/2 of *these* m_w, r_w
+        elif disc_wheels and "I_1w" not in changes and {"m_w", "r_w"} & set(changes):
+            params = params.with_disc_wheels()
         return params, base_name
     except ValueError as err:  # pragma: no cover - every check above is stricter
         problems.add(node, node.path, str(err))
@@ -193,6 +198,8 @@ class CaseContext:
     x0: np.ndarray | None
     settings: IntegrationSettings | None
     sections: dict[str, Any]
+    #: The scenario is on ``base: eq14`` and leaves I_1w to it (:func:`parse_params`).
+    disc_wheels: bool = False
 
 
 #: Keys every case kind accepts (``cases[i]``).
@@ -223,7 +230,8 @@ def parse_common(mapping: dict[str, Node], node: Node, problems: Problems,
     ok &= model is not None
     params = ctx.params
     if "params" in mapping and ctx.params is not None:
-        params, _ = parse_params(mapping["params"], problems, ctx.params, allow_base=False)
+        params, _ = parse_params(mapping["params"], problems, ctx.params, allow_base=False,
+                                 disc_wheels=ctx.disc_wheels)
     ok &= params is not None
     x0 = ctx.x0
     if "initial_state" in mapping and ctx.x0 is not None:

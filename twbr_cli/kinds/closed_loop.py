@@ -334,7 +334,8 @@ def _parse_closed_loop(
     ctl_params = common["params"]
     for source in (top, case_ctl):  # top-level controller params first, then the case's
         if "params" in source:
-            ctl_params, _ = parse_params(source["params"], problems, ctl_params, allow_base=False)
+            ctl_params, _ = parse_params(source["params"], problems, ctl_params, allow_base=False,
+                                         disc_wheels=ctx.disc_wheels)
             if ctl_params is None:
                 return None
     try:
