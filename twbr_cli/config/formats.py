@@ -33,8 +33,8 @@ MUJOCO_TOP_TABLE: tuple[Key, ...] = (
 
 INTRO = f"""\
 Generated from the key tables the validators use (`twbr_cli/config/scenario.py`,
-`twbr_cli/kinds/`, `twbr_cli/config/sweep.py`, `twbr_cli/config/sampling.py`); do not edit
-by hand. Regenerate with
+`twbr_cli/kinds/`, `twbr_cli/config/sweep.py`, `twbr_cli/config/sweep_report.py`,
+`twbr_cli/config/sampling.py`); do not edit by hand. Regenerate with
 
     {COMMAND}
 

@@ -74,7 +74,6 @@ from ..schema.located import (
     Node,
     Problems,
     compose,
-    read_bool,
     read_file,
     read_int,
     read_list,
@@ -88,6 +87,7 @@ from ..sim.settings import IntegrationSettings
 from .bounds import check_sweep, check_sweep_steps, sweep_steps_of
 from .sampling import DISTRIBUTION_TABLE, LOG_KEYS_TABLE, RANGE_KEYS_TABLE, _draw, _parse_dist, _parse_values
 from .scenario import load_scenario
+from .sweep_report import REPORT_TABLE, REPORT_TABLES, check_figure_values, parse_report
 
 SETTING_KEYS = tuple(f.name for f in dataclasses.fields(IntegrationSettings))
 
@@ -145,42 +145,11 @@ SUCCESS_TABLE: tuple[Key, ...] = (
     Key("below", "number", doc="passed when metric < below; without it the metric must be boolean"),
 )
 
-#: What a figure entry of each ``report:`` list takes (a column is a varied key, ``rel.<key>``,
-#: ``error_size``; a metric is one of the sweep's metric columns or ``passed``).
-REPORT_TABLES: dict[str, tuple[Key, ...]] = {
-    "heatmaps": (
-        Key("x", "column", doc="varied column on the horizontal axis", required=True),
-        Key("y", "column", doc="varied column on the vertical axis", required=True),
-        Key("value", "metric or column", doc="coloured value (binned cells show the median)", required=True),
-        Key("bins", "whole number >= 1", "grid: every value; random: 25", "bins per axis"),
-    ),
-    "success": (
-        Key("x", "column", doc="success rate against this column", required=True),
-        Key("bins", "whole number >= 1", "10", "bins along x"),
-    ),
-    "curves": (
-        Key("x", "column", doc="horizontal axis", required=True),
-        Key("y", "metric or column", doc="vertical axis", required=True),
-        Key("group", "column", doc="one line per value of this column"),
-        Key("logx", "boolean", "false", "logarithmic x axis"),
-        Key("logy", "boolean", "false", "logarithmic y axis"),
-    ),
-    "scatter": (
-        Key("x", "column", doc="horizontal axis", required=True),
-        Key("y", "metric or column", doc="vertical axis", required=True),
-        Key("logy", "boolean", "false", "logarithmic y axis"),
-    ),
-}
-
-REPORT_TABLE: tuple[Key, ...] = tuple(
-    Key(section, "list of mappings", doc=f"`{section}` figures (keys below)") for section in REPORT_TABLES)
-
 TOP_KEYS = names(TOP_TABLE)
 SIMULATION_KEYS = names(SIMULATION_TABLE)
 RANDOM_KEYS = names(RANDOM_TABLE)
 RELATIVE_ERRORS_KEYS = names(RELATIVE_ERRORS_TABLE)
 SUCCESS_KEYS = names(SUCCESS_TABLE)
-REPORT_KEYS = names(REPORT_TABLE)
 
 #: The sweep file's sections, as ``docs/formats.md`` lists them.
 SWEEP_SECTIONS: tuple[Section, ...] = (
@@ -380,38 +349,7 @@ def parse_sweep(text: str, source: str, folder: Path) -> SweepSpec:
                 if metric is not None:
                     success, success_node = (metric, threshold), sm["metric"]
 
-    report: dict[str, list[dict[str, Any]]] = {section: [] for section in REPORT_KEYS}
-    entry_nodes: dict[str, list[dict[str, Node]]] = {section: [] for section in REPORT_KEYS}
-    rep = read_mapping(top["report"], problems, REPORT_KEYS) if "report" in top else None
-    for section, entries in (rep or {}).items():
-        if section not in REPORT_TABLES:
-            continue
-        if not isinstance(entries.value, list):
-            problems.add(entries, entries.path, "must be a list of figures, e.g. [{x: KEY, ...}]")
-            continue
-        table = REPORT_TABLES[section]
-        for item in entries.value:
-            e = read_mapping(item, problems, names(table), required_names(table))
-            if e is None:
-                continue
-            entry: dict[str, Any] = {}
-            for key, child in e.items():
-                if key == "bins":
-                    value = read_int(child, problems)
-                elif key in ("logx", "logy"):
-                    value = read_bool(child, problems)
-                elif key in names(table):
-                    value = read_string(child, problems)
-                else:
-                    continue
-                if value is not None:
-                    entry[key] = value
-            for key in ("x",) + (("y",) if section == "heatmaps" else ()) + ("group",):
-                if key in entry and columns and entry[key] not in columns:
-                    known = ", ".join(sorted(columns))
-                    problems.add(e[key], e[key].path, f"{entry[key]!r} is not a varied column ({known})")
-            report[section].append(entry)
-            entry_nodes[section].append(e)
+    report, entry_nodes = parse_report(top.get("report"), problems, columns)
 
     if base is not None:
         metrics = set(metric_names(base, simulation.path))
@@ -432,10 +370,7 @@ def parse_sweep(text: str, source: str, folder: Path) -> SweepSpec:
             problems.add(success_node, success_node.path if success_node is not None else "success",
                          f"{success[0]!r} is not a yes/no metric ({flags}); for a number give "
                          f"{{metric: {success[0]}, below: VALUE}}")
-        for section, key in (("heatmaps", "value"), ("curves", "y"), ("scatter", "y")):
-            for entry, e in zip(report[section], entry_nodes[section]):
-                if key in entry and entry[key] not in known and entry[key] not in columns:
-                    problems.add(e[key], e[key].path, f"unknown metric {entry[key]!r}")
+        check_figure_values(report, entry_nodes, known, columns, problems)
         _check_periods(base, simulation, samples, problems, top, sim_nodes, key_nodes)
         _check_work(base, simulation, samples, problems, top, sim_nodes)
         _check_values(base, samples, varied, problems, key_nodes, top)
