@@ -222,6 +222,17 @@ BAD_BASE = BASE.replace("params: {base: eq14}", "params: {base: eq14, m_ch: -1, 
          ["bad.yaml:7: grid.params.h: parameter h must be positive, got -0.1"]),
         (RANDOM.replace("size: {uniform: [0, 0.3]}", "size: {uniform: [0, 3]}"),
          ["bad.yaml:13: random.relative_errors.keys[0]: parameter m_ch must be positive, got -"]),
+        # a figure that needs numbers, of a column of names: at load, not a ValueError once all had run
+        (GRID.replace("value: energy_max_rel_drift}", "value: model}"),
+         ["bad.yaml:10: report.heatmaps[0].value: 'model' holds names (conventional, modified), not numbers: "
+          "a map colours numbers"]),
+        (GRID.replace("y: energy_max_rel_drift, group: model, logy: true", "y: model"),
+         ["bad.yaml:12: report.curves[0].y: 'model' holds names (conventional, modified), not numbers"]),
+        (GRID.replace("{x: initial_state.gamma, y: energy_max_rel_drift, group: model, logy: true}",
+                      "{x: model, y: energy_max_rel_drift, logx: true}"),
+         ["bad.yaml:12: report.curves[0].x: 'model' holds names (conventional, modified), not numbers"]),
+        (GRID + "  scatter: [{x: initial_state.gamma, y: model}]\n",
+         ["bad.yaml:13: report.scatter[0].y: 'model' holds names (conventional, modified), not numbers"]),
     ],
 )
 def test_bad_sweep_files_exit_2_and_write_nothing(folder: Path, text: str, messages: list[str]) -> None:

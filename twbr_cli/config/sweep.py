@@ -87,7 +87,13 @@ from ..sim.settings import IntegrationSettings
 from .bounds import check_sweep, check_sweep_steps, sweep_steps_of
 from .sampling import DISTRIBUTION_TABLE, LOG_KEYS_TABLE, RANGE_KEYS_TABLE, _draw, _parse_dist, _parse_values
 from .scenario import load_scenario
-from .sweep_report import REPORT_TABLE, REPORT_TABLES, check_figure_values, parse_report
+from .sweep_report import (
+    REPORT_TABLE,
+    REPORT_TABLES,
+    check_figure_values,
+    check_numeric_figures,
+    parse_report,
+)
 
 SETTING_KEYS = tuple(f.name for f in dataclasses.fields(IntegrationSettings))
 
@@ -371,6 +377,7 @@ def parse_sweep(text: str, source: str, folder: Path) -> SweepSpec:
                          f"{success[0]!r} is not a yes/no metric ({flags}); for a number give "
                          f"{{metric: {success[0]}, below: VALUE}}")
         check_figure_values(report, entry_nodes, known, columns, problems)
+        check_numeric_figures(report, entry_nodes, samples, problems)
         _check_periods(base, simulation, samples, problems, top, sim_nodes, key_nodes)
         _check_work(base, simulation, samples, problems, top, sim_nodes)
         _check_values(base, samples, varied, problems, key_nodes, top)

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from ..schema.located import Node, Problems, read_bool, read_int, read_mapping, read_string
 from ..schema.reference import Key, names, required_names
 
@@ -15,7 +17,8 @@ REPORT_TABLES: dict[str, tuple[Key, ...]] = {
     "heatmaps": (
         Key("x", "column", doc="varied column on the horizontal axis", required=True),
         Key("y", "column", doc="varied column on the vertical axis", required=True),
-        Key("value", "metric or column", doc="coloured value (binned cells show the median)", required=True),
+        Key("value", "metric or numeric column", doc="coloured value (binned cells show the median)",
+            required=True),
         Key("bins", "whole number >= 1", "grid: every value; random: 25", "bins per axis"),
     ),
     "success": (
@@ -23,17 +26,30 @@ REPORT_TABLES: dict[str, tuple[Key, ...]] = {
         Key("bins", "whole number >= 1", "10", "bins along x"),
     ),
     "curves": (
-        Key("x", "column", doc="horizontal axis", required=True),
-        Key("y", "metric or column", doc="vertical axis", required=True),
-        Key("group", "column", doc="one line per value of this column"),
+        Key("x", "numeric column", doc="horizontal axis", required=True),
+        Key("y", "metric or numeric column", doc="vertical axis", required=True),
+        Key("group", "column", doc="one line per value of this column (a column of names, too)"),
         Key("logx", "boolean", "false", "logarithmic x axis"),
         Key("logy", "boolean", "false", "logarithmic y axis"),
     ),
     "scatter": (
-        Key("x", "column", doc="horizontal axis", required=True),
-        Key("y", "metric or column", doc="vertical axis", required=True),
+        Key("x", "numeric column", doc="horizontal axis", required=True),
+        Key("y", "metric or numeric column", doc="vertical axis", required=True),
         Key("logy", "boolean", "false", "logarithmic y axis"),
     ),
+}
+
+#: The figure keys that take numbers only: a column of names (``model``, ``controller.model``,
+#: ``integration.method``) may be a heatmap's axis, a success figure's x or a curve's group,
+#: but a map cannot colour by it nor a curve or scatter plot put it on an axis.
+NUMERIC_FIGURE_KEYS: dict[str, tuple[str, ...]] = {"heatmaps": ("value",), "curves": ("x", "y"),
+                                                   "scatter": ("x", "y")}
+
+#: Why a figure of each section cannot take a column of names where it needs numbers.
+_NEEDS_NUMBERS = {
+    "heatmaps": "a map colours numbers (a column of names goes on x or y)",
+    "curves": "a curve needs numbers on both axes (group: {column} draws a line per name)",
+    "scatter": "a scatter plot needs numbers on both axes (a heatmap takes names on x or y)",
 }
 
 REPORT_TABLE: tuple[Key, ...] = tuple(
@@ -94,3 +110,20 @@ def check_figure_values(report: Figures, entry_nodes: FigureNodes, known: set[st
         for entry, e in zip(report[section], entry_nodes[section]):
             if key in entry and entry[key] not in known and entry[key] not in columns:
                 problems.add(e[key], e[key].path, f"unknown metric {entry[key]!r}")
+
+
+def check_numeric_figures(report: Figures, entry_nodes: FigureNodes, samples: dict[str, np.ndarray],
+                          problems: Problems) -> None:
+    """A figure key of :data:`NUMERIC_FIGURE_KEYS` that names a column of names (``samples``:
+    the sweep's varied columns) is this file's error, at its line: it was a ValueError once
+    every sample had run."""
+    text = {k: v for k, v in samples.items() if v.dtype == object}
+    for section, keys in NUMERIC_FIGURE_KEYS.items():
+        for entry, e in zip(report[section], entry_nodes[section]):
+            for key in keys:
+                column = entry.get(key)
+                if column in text:
+                    values = ", ".join(sorted(set(text[column].tolist())))
+                    why = _NEEDS_NUMBERS[section].format(column=column)
+                    problems.add(e[key], e[key].path,
+                                 f"{column!r} holds names ({values}), not numbers: {why}")
