@@ -389,6 +389,46 @@ def test_controller_values_the_controller_refuses_are_the_files_errors(
         f"{folder}/cl.yaml:7: grid.controller.boundary_layer: boundary_layer must be positive or None, got 0.0"]
 
 
+def test_random_draws_of_a_name_or_a_null_are_the_files_errors(
+    folder: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A relative change of a key the base case leaves null (no torque limit, no boundary layer)
+    or of a model name, and a distribution over a model name, were a TypeError or ValueError of
+    the drawing (an internal error, exit 70); now each is a line of the file at its key."""
+    monkeypatch.setattr(config_sweep, "_load_base", lambda path, case: (_closed_loop_base(), "closed"))
+    text = """\
+        name: rnd
+        base: base.yaml
+        case: MM
+        simulation: {t_end: 1.0}
+        random:
+          seed: 1
+          samples: 3
+          vary:
+            controller.torque_limit: {relative: {uniform: [0, 0.5]}}
+            model: {relative: {uniform: [0, 0.5]}}
+            controller.model: {uniform: [0, 1]}
+            controller.gains.k1: {relative: {uniform: [0, 0.5]}}
+          relative_errors:
+            size: {uniform: [0, 0.5]}
+            keys: [controller.boundary_layer, controller.model, params.h]
+        """
+    with pytest.raises(InputError) as err:
+        config_sweep.load_sweep(write(folder, "rnd.yaml", text))
+    name = "not a number: random draws cannot set it (a grid varies it over a list of names)"
+    null = "is null: there is no value to change by a relative amount (draw its values instead, e.g. random.vary"
+    assert str(err.value).splitlines() == [
+        f"{folder}/rnd.yaml:9: random.vary.controller.torque_limit: the base case's controller.torque_limit "
+        f"{null}: {{controller.torque_limit: {{uniform: [LOW, HIGH]}}}})",
+        f"{folder}/rnd.yaml:10: random.vary.model: model is a name ('modified' in the base case), {name}",
+        f"{folder}/rnd.yaml:11: random.vary.controller.model: controller.model is a name ('modified' in the "
+        f"base case), {name}",
+        f"{folder}/rnd.yaml:15: random.relative_errors.keys[0]: the base case's controller.boundary_layer "
+        f"{null}: {{controller.boundary_layer: {{uniform: [LOW, HIGH]}}}})",
+        f"{folder}/rnd.yaml:15: random.relative_errors.keys[1]: controller.model is a name ('modified' in the "
+        f"base case), {name}"]
+
+
 @pytest.mark.slow  # 4-6 s of CPU: make test-all (CI) runs it, make test leaves it out
 def test_closed_loop_single_path_matches_batch(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """path: single runs sim_closed_loop.simulate_closed_loop per case; the batch path agrees with it."""

@@ -142,8 +142,8 @@ RANDOM_TABLE: tuple[Key, ...] = (
 
 RELATIVE_ERRORS_TABLE: tuple[Key, ...] = (
     Key("size", "distribution", doc="the error size of each sample (column `error_size`)", required=True),
-    Key("keys", "list of keys", doc="each becomes base * (1 + size * U(-1, 1)) (columns `rel.<key>`)",
-        required=True),
+    Key("keys", "list of keys", doc="each becomes base * (1 + size * U(-1, 1)) (columns `rel.<key>`); "
+        "each a number in the base case", required=True),
 )
 
 SUCCESS_TABLE: tuple[Key, ...] = (
@@ -167,7 +167,9 @@ SWEEP_SECTIONS: tuple[Section, ...] = (
     Section("grid axis: a log range", "grid.<key>", LOG_KEYS_TABLE),
     Section("random", "random", RANDOM_TABLE),
     Section("distribution", "random.vary.<key>", DISTRIBUTION_TABLE,
-            "Exactly one key; `{relative: DIST}` draws a relative change of the base value instead."),
+            "Exactly one key; `{relative: DIST}` draws a relative change of the base value instead (a "
+            "number: not a null such as an unset torque_limit). A name (`model`, `controller.model`, "
+            "`integration.method`) is not drawn: a grid varies it over a list."),
     Section("random.relative_errors", "random.relative_errors", RELATIVE_ERRORS_TABLE),
     Section("success (as a mapping)", "success", SUCCESS_TABLE),
     Section("report", "report", REPORT_TABLE),
@@ -419,6 +421,13 @@ def _parse_random(node: Node, problems: Problems, base: Case | None, key_ok: Any
         n = None
     plan: list[tuple[str, tuple[str, float, float], bool]] = []  # key, distribution, relative
     ok = True
+
+    def drawable(key: str, at: Node, relative: bool) -> bool:
+        why = _draw_problem(key, base, relative) if base is not None else None
+        if why:
+            problems.add(at, at.path, why)
+        return why is None
+
     given = 0
     names_of: list[str] = []  # the columns this section makes
     if "vary" in rnd:
@@ -434,7 +443,7 @@ def _parse_random(node: Node, problems: Problems, base: Case | None, key_ok: Any
                 dist = _parse_dist(spec.value["relative"], problems)
             else:
                 dist = _parse_dist(spec, problems)
-            if dist is None:
+            if dist is None or not drawable(key, spec, relative):
                 ok = False
                 continue
             plan.append((key, dist, relative))
@@ -452,7 +461,7 @@ def _parse_random(node: Node, problems: Problems, base: Case | None, key_ok: Any
         given += len(items or [])
         for item in items or []:
             key = read_string(item, problems)
-            if key is not None and key_ok(key, item):
+            if key is not None and key_ok(key, item) and drawable(key, item, True):
                 error_keys.append(key)
                 key_nodes.setdefault(key, item)
             else:
@@ -482,6 +491,21 @@ def _parse_random(node: Node, problems: Problems, base: Case | None, key_ok: Any
             draw = sizes * rng.uniform(-1.0, 1.0, n)
             samples[f"rel.{key}"] = draw
             samples[key] = float(base_value(key, base)) * (1.0 + draw)
+
+
+def _draw_problem(key: str, base: Case, relative: bool) -> str | None:
+    """Why random draws cannot set ``key`` of ``base`` (None if they can): a name (a model, a
+    method) is no number to draw, and a relative change needs a number in the base case to
+    change (a torque limit or boundary layer of null has none). Each was a TypeError or
+    ValueError of the drawing, an internal error, before."""
+    value = base_value(key, base)
+    if isinstance(value, str):
+        return (f"{key} is a name ({value!r} in the base case), not a number: random draws cannot set "
+                "it (a grid varies it over a list of names)")
+    if relative and value is None:
+        return (f"the base case's {key} is null: there is no value to change by a relative amount "
+                f"(draw its values instead, e.g. random.vary: {{{key}: {{uniform: [LOW, HIGH]}}}})")
+    return None
 
 
 def _check_periods(base: Case, sim: Simulation, samples: dict[str, np.ndarray], problems: Problems,
