@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -76,6 +77,37 @@ def test_compare_draws_both_maps_and_reuses_current_results(folder: Path) -> Non
     stamp = smc_summary.stat().st_mtime_ns
     run_sweep.run_sweep_file(folder / "lqr.yaml", out, workers=1)
     assert smc_summary.stat().st_mtime_ns == stamp  # up to date: read, not re-run
+
+
+BALANCED_MAP = "    - {x: initial_state.gamma, y: initial_state.gamma_dot, value: balanced}\n"
+
+
+def _compare_pair(folder: Path, mine: str = "", theirs: str = "", maps: str = BALANCED_MAP) -> str:
+    """Run roa-lqr, which compares roa-smc (``mine``, ``theirs``: more of each file's top keys;
+    ``maps``: more heatmaps of both), and return roa-lqr's page."""
+    (folder / "smc.yaml").write_text(_sweep("roa-smc", "SMC", theirs) + maps)
+    (folder / "lqr.yaml").write_text(_sweep("roa-lqr", "LQR", "compare: smc.yaml\n" + mine) + maps)
+    run_sweep.run_sweep_file(folder / "lqr.yaml", folder / "out", workers=1)
+    return (folder / "out" / "roa-lqr" / "index.html").read_text()
+
+
+def _twin_captions(page: str) -> tuple[list[str], list[str]]:
+    """The captions under this sweep's maps and under the compared sweep's, of a compare page."""
+    def panels(which: str) -> list[str]:
+        return re.findall(rf"<figcaption><b>[^<]*</b> \({which}\)</figcaption>.*?</figure>", page, flags=re.S)
+
+    mine, theirs = panels("this sweep"), panels("compare:")
+    assert mine and len(mine) == len(theirs)
+    return mine, theirs
+
+
+def test_compare_captions_say_each_sweeps_own_t_end(folder: Path) -> None:
+    """The compared sweep's maps read "at t_end = 2 s" when it ran 2 s, not this sweep's 1 s (they
+    said this sweep's span: a reader took the twin's red cells for runs cut as short)."""
+    page = _compare_pair(folder, mine="simulation: {t_end: 1}\n", theirs="simulation: {t_end: 2}\n")
+    mine, theirs = _twin_captions(page)
+    assert "|gamma| &lt; 0.01 rad at t_end = 1 s." in mine[1] and "t_end = 2 s" not in mine[1]
+    assert "|gamma| &lt; 0.01 rad at t_end = 2 s." in theirs[1] and "t_end = 1 s" not in theirs[1]
 
 
 @pytest.mark.parametrize("other,message", [

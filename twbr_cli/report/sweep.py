@@ -349,6 +349,11 @@ def _sliding_gains(controller: Any) -> dict[str, float | None]:
     return {"k3": float(gains.k3), "c2": float(gains.c2)}
 
 
+def _t_end(spec: SweepSpec) -> float:
+    """The span [s] of every sample of a sweep: its ``simulation.t_end``, else its base case's."""
+    return spec.simulation.t_end or spec.base.settings.t_end
+
+
 def render_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepResult,
                   compared: dict[str, np.ndarray] | None = None,
                   meanwhile: Callable[[], None] | None = None, scheme: str = "fixed-step RK4") -> str:
@@ -356,7 +361,7 @@ def render_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepRe
     heatmap is drawn beside the compared sweep's map of the same value. ``meanwhile()``, when
     given, is called once the figures are drawing (the CSV is written then). ``scheme``: the
     batch path's integration in words (the case kind's ``sweep_scheme``)."""
-    t_end = spec.simulation.t_end or spec.base.settings.t_end
+    t_end = _t_end(spec)
     figures: list[dict[str, Any]] = []
     for h in spec.report.get("heatmaps", []):
         # a grid sweep: one cell per grid point unless bins are given
@@ -370,9 +375,11 @@ def render_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepRe
                  "short": f"map of {h['value']}", "src": draw(make), "rows": None,
                  "notes": " ".join(notes), "compare_src": None}
         if compared is not None and spec.compare is not None and h["value"] in compared:
+            their_t_end = _t_end(spec.compare)  # the twin's own span: it may run longer or shorter
             other, other_notes = heatmap_maker(compared, h["x"], h["y"], h["value"], bins,
                                                mark=_base_point(result, h["x"], h["y"]),
-                                               t_end=t_end if "outcome" in compared else None, others=others)
+                                               t_end=their_t_end if "outcome" in compared else None,
+                                               others=others)
             entry.update(compare_src=draw(other), compare_name=spec.compare.name,
                          compare_notes=" ".join(other_notes))
         figures.append(entry)
