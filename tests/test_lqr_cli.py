@@ -110,6 +110,19 @@ def test_compare_captions_say_each_sweeps_own_t_end(folder: Path) -> None:
     assert "|gamma| &lt; 0.01 rad at t_end = 2 s." in theirs[1] and "t_end = 1 s" not in theirs[1]
 
 
+@pytest.mark.parametrize("outcome_map", [False, True])
+def test_a_balanced_caption_points_to_the_outcome_map_only_when_the_page_has_one(
+    folder: Path, outcome_map: bool
+) -> None:
+    """"the outcome map tells them apart" was said under every balanced map, outcome map or none."""
+    maps = BALANCED_MAP + (BALANCED_MAP.replace("value: balanced", "value: outcome") if outcome_map else "")
+    page = _compare_pair(folder, maps=maps)
+    mine, theirs = _twin_captions(page)
+    for caption in (mine[1], theirs[1]):  # the balanced maps, of both sweeps
+        assert "runs settled at a small offset and runs that fell" in caption
+        assert ("the outcome map tells them apart" in caption) is outcome_map
+
+
 @pytest.mark.parametrize("other,message", [
     (_sweep("roa-smc", "SMC", num=4), "does not draw the same samples"),
     (_sweep("roa-lqr", "SMC"), "would collide"),

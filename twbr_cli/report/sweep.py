@@ -141,12 +141,14 @@ def heatmap(table: dict[str, np.ndarray], x: str, y: str, value: str, bins: int 
 
 def heatmap_maker(table: dict[str, np.ndarray], x: str, y: str, value: str, bins: int = 25,
                   mark: tuple[float, float] | None = None, t_end: float | None = None,
-                  others: tuple[str, ...] = ()) -> tuple[Callable[[], Figure], list[str]]:
+                  others: tuple[str, ...] = (), outcome_map: bool = False,
+                  ) -> tuple[Callable[[], Figure], list[str]]:
     """:func:`heatmap` in two steps: the cells are computed now, and returned with the caption's
     sentences and the function that draws the figure from them (``make() -> Figure``, which a
     figure worker can call: :func:`twbr_cli.report.figures.draw`). ``others``: the sweep's
     other varied columns; where a cell holds several samples the caption says they differ in
-    those too (a grid over three columns mapped on two of them)."""
+    those too (a grid over three columns mapped on two of them). ``outcome_map``: the page also
+    has a map of ``outcome`` (only then does a ``balanced`` caption point the reader to it)."""
     labels: dict[str, list[str]] = {}
 
     def axis(k: str) -> np.ndarray:
@@ -192,7 +194,8 @@ def heatmap_maker(table: dict[str, np.ndarray], x: str, y: str, value: str, bins
         if value == "balanced":
             notes.append(f"Green: |gamma| < 0.01 rad{when}. Red means only that |gamma| is not yet inside "
                          "0.01 rad at the end of the run: it includes runs still converging, runs "
-                         "settled at a small offset and runs that fell; the outcome map tells them apart.")
+                         "settled at a small offset and runs that fell"
+                         + ("; the outcome map tells them apart." if outcome_map else "."))
     else:
         cells = _cell_medians(zv[ok], iy[ok], ix[ok], shape)
         scale, lo, hi = colour_scale(cells)
@@ -363,6 +366,7 @@ def render_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepRe
     batch path's integration in words (the case kind's ``sweep_scheme``)."""
     t_end = _t_end(spec)
     figures: list[dict[str, Any]] = []
+    outcome_map = any(h["value"] == "outcome" for h in spec.report.get("heatmaps", []))
     for h in spec.report.get("heatmaps", []):
         # a grid sweep: one cell per grid point unless bins are given
         # the cells and captions computed here, the figures built and drawn by the figure workers
@@ -370,7 +374,8 @@ def render_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepRe
         others = tuple(k for k in spec.samples if k not in (h["x"], h["y"]))
         make, notes = heatmap_maker(table, h["x"], h["y"], h["value"], bins,
                                     mark=_base_point(result, h["x"], h["y"]),
-                                    t_end=t_end if "outcome" in table else None, others=others)
+                                    t_end=t_end if "outcome" in table else None, others=others,
+                                    outcome_map=outcome_map)
         entry = {"title": f"{name(h['value'])} over {name(h['x'])} and {name(h['y'])}",
                  "short": f"map of {h['value']}", "src": draw(make), "rows": None,
                  "notes": " ".join(notes), "compare_src": None}
@@ -379,7 +384,8 @@ def render_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepRe
             other, other_notes = heatmap_maker(compared, h["x"], h["y"], h["value"], bins,
                                                mark=_base_point(result, h["x"], h["y"]),
                                                t_end=their_t_end if "outcome" in compared else None,
-                                               others=others)
+                                               others=others,
+                                               outcome_map=outcome_map and "outcome" in compared)
             entry.update(compare_src=draw(other), compare_name=spec.compare.name,
                          compare_notes=" ".join(other_notes))
         figures.append(entry)
