@@ -88,6 +88,27 @@ def test_every_choice_is_listed_in_help() -> None:
     assert (("derive",), "fmt") in checked and (("derive",), "model") in checked
 
 
+def test_help_texts_show_whole() -> None:
+    """rich reads ``[...]`` in a help text as markup and drops it: ``--scheduler`` said "needs pip
+    install 'twbr'" for 'twbr[dask]'. Every option's help with a bracket shows as written
+    (``\\[`` is rich's escape of it)."""
+    root = typer.main.get_command(app)
+    seen = 0
+    for path in COMMANDS:
+        command = root
+        for name in path:
+            command = command.commands[name]
+        shown = " ".join(CliRunner().invoke(app, [*path, "--help"], env=WIDE).output.replace("│", " ").split())
+        for param in command.params:
+            text = " ".join((getattr(param, "help", None) or "").replace("\\[", "[").split())
+            if "[" in text:
+                seen += 1
+                assert text in shown, (path, param.name)
+    assert seen  # (the sweep's --scheduler at least)
+    sweep = CliRunner().invoke(app, ["sweep", "--help"], env=WIDE).output
+    assert "needs pip install 'twbr[dask]'" in sweep
+
+
 def test_derive_choices_in_help() -> None:
     text = CliRunner().invoke(app, ["derive", "--help"], env=WIDE).output
     assert "text|markdown|latex" in text and "modified|conventional|mm|cm" in text.lower()

@@ -475,8 +475,9 @@ def sweep(
     spec: Annotated[Path, typer.Argument(help="Sweep YAML file.")],
     out: Annotated[Path, typer.Option("--out", help="Folder that receives <sweep name>/.")] = Path("reports"),
     scheduler: Annotated[
+        # "\\[": rich reads "[dask]" as markup and drops it (the help said "pip install 'twbr'")
         str | None, typer.Option("--scheduler", help="Dask scheduler address (needs pip install "
-                                                     "'twbr[dask]'); default: local processes.")
+                                                     "'twbr\\[dask]'); default: local processes.")
     ] = None,
     workers: Annotated[int | None, typer.Option(
         "--workers", help="Local worker processes (default: one per CPU this process may use).")] = None,
