@@ -123,6 +123,17 @@ def test_a_balanced_caption_points_to_the_outcome_map_only_when_the_page_has_one
         assert ("the outcome map tells them apart" in caption) is outcome_map
 
 
+def test_each_progress_bar_carries_its_own_sweeps_name(folder: Path) -> None:
+    """The compared sweep runs first; its bar was labelled with this sweep's name too."""
+    (folder / "smc.yaml").write_text(_sweep("roa-smc", "SMC"))
+    (folder / "lqr.yaml").write_text(_sweep("roa-lqr", "LQR", "compare: smc.yaml\n"))
+    res = CliRunner().invoke(app, ["sweep", str(folder / "lqr.yaml"), "--out", str(folder / "out"),
+                                   "--workers", "1"])
+    assert res.exit_code == 0, res.output
+    bars = [line.split()[0] for line in res.stderr.splitlines() if "6/6" in line]
+    assert bars == ["roa-smc", "roa-lqr"], res.stderr
+
+
 @pytest.mark.parametrize("other,message", [
     (_sweep("roa-smc", "SMC", num=4), "does not draw the same samples"),
     (_sweep("roa-lqr", "SMC"), "would collide"),

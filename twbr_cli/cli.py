@@ -505,7 +505,7 @@ def sweep(
     try:
         with forced(force), figure_pool():  # the report's figures drawn on worker processes, stopped after
             result = run_sweep_file(spec, out, scheduler=scheduler, workers=workers,
-                                    progress=_SweepBar(spec.stem, quiet))
+                                    progress=_SweepBar(quiet))
             _kept(f"the sweep's report {result.folder} is in place")
     except TwbrError as err:
         raise _fail(err) from None
@@ -605,10 +605,10 @@ def describe_sweep(result) -> str:
 
 class _SweepBar:
     """The sweep's progress bar (rich: cases done, rate, elapsed, ETA) and its warnings (a kept
-    chunk computed again) on stderr, fed by the runner; ``quiet``: neither."""
+    chunk computed again) on stderr, fed by the runner; ``quiet``: neither. A bar a sweep, each
+    labelled with the name the runner starts it with (a ``compare:`` sweep run first has its own)."""
 
-    def __init__(self, description: str, quiet: bool = False) -> None:
-        self.description = description
+    def __init__(self, quiet: bool = False) -> None:
         self.quiet = quiet
         self.bar: Any = None
 
@@ -616,7 +616,7 @@ class _SweepBar:
         if not self.quiet:
             typer.echo(f"warning: {message}", err=True)
 
-    def start(self, total: int, completed: int) -> None:
+    def start(self, total: int, completed: int, name: str) -> None:
         if self.quiet:
             return
         from rich.console import Console as RichConsole
@@ -635,12 +635,12 @@ class _SweepBar:
                 speed = task.finished_speed or task.speed
                 return f"{speed:,.0f} cases/s" if speed else ""
 
-        self.bar = Progress(TextColumn(self.description), BarColumn(), MofNCompleteColumn(),
+        self.bar = Progress(TextColumn(name), BarColumn(), MofNCompleteColumn(),
                             TaskProgressColumn(), _Rate(""), TextColumn("elapsed"), TimeElapsedColumn(),
                             TextColumn("eta"), TimeRemainingColumn(), transient=False,
                             console=RichConsole(stderr=True))  # progress on stderr: stdout is results
         self.bar.start()
-        self.task = self.bar.add_task(self.description, total=total, completed=completed)
+        self.task = self.bar.add_task(name, total=total, completed=completed)
 
     def advance(self, n: int) -> None:
         if self.bar is not None:

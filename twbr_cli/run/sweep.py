@@ -134,11 +134,13 @@ class ResumeWarning(UserWarning):
 class Progress(Protocol):
     """What a sweep tells about its progress (the CLI draws a bar from it).
 
-    ``warn(message)``, when the object has it, receives one-line warnings (a kept chunk that is
-    computed again); without it they are :class:`ResumeWarning` warnings.
+    ``start`` names the sweep whose samples follow: a ``compare:`` sweep that must run first
+    starts (and stops) under its own name, then this one under its. ``warn(message)``, when the
+    object has it, receives one-line warnings (a kept chunk that is computed again); without it
+    they are :class:`ResumeWarning` warnings.
     """
 
-    def start(self, total: int, completed: int) -> None: ...
+    def start(self, total: int, completed: int, name: str) -> None: ...
 
     def advance(self, n: int) -> None: ...
 
@@ -232,7 +234,7 @@ def _compute(spec: SweepSpec, chunks: list[Chunk], done: dict[int, dict[str, np.
         return resumed
     _warm_up(spec)
     if progress is not None:
-        progress.start(spec.n_samples, sum(_rows(c) for c in chunks if c.index in done))
+        progress.start(spec.n_samples, sum(_rows(c) for c in chunks if c.index in done), spec.name)
 
     def keep(ch: Chunk, result: dict[str, np.ndarray]) -> None:
         resume.save(ident[ch.index], result)
