@@ -367,11 +367,28 @@ def test_shipped_closed_loop_sweeps_load(name: str) -> None:
 
 
 def test_closed_loop_periods_are_checked(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A varied rate that does not divide t_end is said once, at the rate's key, with how many
+    samples have such a rate: 300 random rates gave 300 lines, one a rate, at simulation.t_end."""
     monkeypatch.setattr(config_sweep, "_load_base", lambda path, case: (_closed_loop_base(), "closed"))
     text = CLOSED.replace("controller.rate_hz: [500, 1000]", "controller.rate_hz: [300.5, 1000]")
-    with pytest.raises(InputError, match="cl.yaml:4: simulation.t_end: t_end = 1 s is not a whole number of "
-                                         "control periods at 300.5 Hz"):
+    with pytest.raises(InputError) as err:
         config_sweep.load_sweep(write(folder, "cl.yaml", text))
+    assert str(err.value).splitlines() == [
+        f"{folder}/cl.yaml:10: grid.controller.rate_hz: t_end = 1 s is not a whole number of control periods "
+        "at 300.5 Hz (16 of 32 samples)"]
+    text = ("name: cl\nbase: base.yaml\ncase: MM\nsimulation: {t_end: 1}\n"
+            "random: {seed: 1, samples: 300, vary: {controller.rate_hz: {uniform: [500, 1000]}}}\n")
+    with pytest.raises(InputError) as err:
+        config_sweep.load_sweep(write(folder, "cl.yaml", text))
+    rates = np.sort(np.random.default_rng(1).uniform(500, 1000, 300))
+    assert str(err.value).splitlines() == [
+        f"{folder}/cl.yaml:5: random.vary.controller.rate_hz: t_end = 1 s is not a whole number of control "
+        f"periods at the rates of 300 of 300 samples (e.g. {rates[0]:g} Hz, {rates[1]:g} Hz)"]
+    # the base case's rate, not varied: at the key that set t_end, as before
+    with pytest.raises(InputError, match="cl.yaml:4: simulation.t_end: t_end = 0.0015 s is not a whole number "
+                                         "of control periods at 1000 Hz$"):
+        config_sweep.load_sweep(write(folder, "cl.yaml", CLOSED.replace(
+            "t_end: 1.0", "t_end: 0.0015").replace("  controller.rate_hz: [500, 1000]\n", "")))
 
 
 def test_controller_values_the_controller_refuses_are_the_files_errors(

@@ -70,7 +70,15 @@ from ..schema.reference import Key, names
 from ..sim import batch
 from ..sim.closed_loop import control_grid, simulate_closed_loop
 from ..sim.metrics import METRIC_KEYS, OUTCOMES, TRACKING_FROM, closed_loop_metrics
-from .base import CaseContext, CaseKind, case_result, parse_params, read_model, whole_multiple
+from .base import (
+    CaseContext,
+    CaseKind,
+    case_result,
+    parse_params,
+    read_model,
+    whole_multiple,
+    whole_multiples,
+)
 
 #: Columns a closed-loop trajectory CSV adds after the common ones: the held torques [N m],
 #: the sliding variables (s1 [m/s], s2, s3 [rad/s]), the motor work W and E - E0 - W [J].
@@ -478,18 +486,15 @@ class ClosedLoop(CaseKind):
 
     def sweep_period_problems(self, case: Case, path: str, t_end: float, dt: float,
                               samples: dict[str, np.ndarray]) -> list[tuple[str | None, str]]:
-        out: list[tuple[str | None, str]] = []
-        rates = samples.get("controller.rate_hz", np.array([case.controller.rate_hz]))
-        for rate in sorted(set(np.asarray(rates, float).tolist())):
-            if not rate > 0:
-                out.append(("controller.rate_hz", f"rates must be positive, got {rate:g}"))
-            elif not whole_multiple(t_end, 1.0 / rate):
-                out.append((None, f"{{what}} = {t_end:g} s is not a whole number of control periods "
-                                  f"at {rate:g} Hz"))
-            elif path == "single" and not whole_multiple(case.settings.sample_dt, 1.0 / rate):
-                out.append(("base", f"the output interval {case.settings.sample_dt:g} s is not a whole "
-                                    f"number of control periods at {rate:g} Hz"))
-        return out
+        if _RATE in samples:
+            return _varied_rate_problems(case, path, t_end, np.asarray(samples[_RATE], float))
+        rate = float(case.controller.rate_hz)
+        if not whole_multiple(t_end, 1.0 / rate):
+            return [(None, f"{{what}} = {t_end:g} s is not a whole number of control periods at {rate:g} Hz")]
+        if path == "single" and not whole_multiple(case.settings.sample_dt, 1.0 / rate):
+            return [("base", f"the output interval {case.settings.sample_dt:g} s is not a whole number of "
+                             f"control periods at {rate:g} Hz")]
+        return []
 
     def sweep_single(self, case: Case, t_end: float, label: str) -> dict[str, float]:
         settings = dataclasses.replace(case.settings, t_end=t_end)
@@ -536,6 +541,31 @@ _CONTROLLER_FIELDS = tuple(dict.fromkeys(
     [f.name for f in dataclasses.fields(ControllerConfig)]
     + [f.name for f in dataclasses.fields(LqrConfig) if f.name not in ("q", "r", "design", "about")]))
 _GAIN_FIELDS = tuple(f.name for f in dataclasses.fields(Gains))
+
+def _varied_rate_problems(case: Case, path: str, t_end: float, rates: np.ndarray) -> list[tuple[str, str]]:
+    """:meth:`ClosedLoop.sweep_period_problems` of a sweep that varies the rate: each kind of
+    problem once, at the rate's key, with how many samples have it and a rate or two of them
+    (random rates all differ: a line a sample was hundreds of lines, at the t_end key)."""
+    def at(bad: np.ndarray) -> str:
+        shown = np.unique(rates[bad])
+        count = f"{int(np.sum(bad))} of {rates.size} samples"
+        if shown.size == 1:
+            return f"{shown[0]:g} Hz ({count})"
+        return f"the rates of {count} (e.g. {shown[0]:g} Hz, {shown[1]:g} Hz)"
+
+    out: list[tuple[str, str]] = []
+    positive = np.isfinite(rates) & (rates > 0)  # (the others: the controller's own line, at load)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        periods = positive & ~whole_multiples(t_end, 1.0 / rates)
+        samples = positive & ~periods & ~whole_multiples(case.settings.sample_dt, 1.0 / rates)
+    if np.any(periods):
+        out.append((_RATE, f"{{what}} = {t_end:g} s is not a whole number of control periods "
+                           f"at {at(periods)}"))
+    if path == "single" and np.any(samples):
+        out.append((_RATE, f"the output interval {case.settings.sample_dt:g} s is not a whole number of "
+                           f"control periods at {at(samples)}"))
+    return out
+
 
 CLOSED_LOOP = ClosedLoop()
 #: The sweep key of the control rate (the closed loop's step count and period depend on it).
