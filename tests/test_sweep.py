@@ -516,6 +516,31 @@ def test_closed_loop_report_counts_outcomes(folder: Path, monkeypatch: pytest.Mo
     assert (f" Of the {counts['lost']} <code>lost</code> runs" in html) == (counts["lost"] > 0)
 
 
+@pytest.mark.parametrize("t_end", [0.002, 1.0])
+def test_outcomes_of_a_run_shorter_than_the_window_claim_no_settling(
+    folder: Path, monkeypatch: pytest.MonkeyPatch, t_end: float
+) -> None:
+    """A run of 2 ms was an ``offset`` that "held within 10 % over the last 1 s ... settled at a
+    tilt offset": a second never run. Shorter than the window, the page says what was compared
+    (its end with its start); the codes, and a run of the window or longer, are unchanged."""
+    monkeypatch.setattr(config_sweep, "_load_base", lambda path, case: (_closed_loop_base(), "closed"))
+    text = (f"name: cl\nbase: base.yaml\ncase: MM\nsimulation: {{t_end: {t_end}}}\n"
+            "grid:\n  initial_state.gamma: [0.1, 0.3]\n")
+    run_sweep.run_sweep(config_sweep.load_sweep(write(folder, "cl.yaml", text)), folder / "out", workers=1)
+    rows = read_csv(folder / "out" / "cl" / "results.csv")
+    html = (folder / "out" / "cl" / "index.html").read_text()
+    settled = "over the last 1 s outside 0.01 rad: settled at a tilt offset"
+    if t_end < sim_metrics.OUTCOME_WINDOW:
+        assert [r["outcome"] for r in rows] == ["1.0", "1.0"]  # (classed as before)
+        assert float(rows[0]["prior_abs_gamma"]) == 0.1  # |gamma(0)|
+        assert settled not in html and "over the last 1 s" not in html
+        assert "|γ| changed by less than 10 % over the whole run, outside 0.01 rad: too short a run to tell " \
+               "whether it settled" in html
+        assert "The run (t_end = 0.002 s) is shorter than the 1 s window" in html
+    else:
+        assert settled in html and "shorter than the 1 s window" not in html
+
+
 def test_a_heatmap_of_two_of_three_varied_columns_says_what_else_its_cells_hold() -> None:
     from twbr_cli.report.sweep import heatmap_maker
 

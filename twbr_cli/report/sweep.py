@@ -431,6 +431,7 @@ def render_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepRe
     if "outcome" in table:
         oc = np.asarray(table["outcome"], float)
         outcomes = {"t_end": t_end, "tol": GAMMA_TOL, "window": OUTCOME_WINDOW, "held": 100 * OUTCOME_HELD,
+                    "short": t_end < OUTCOME_WINDOW,  # |gamma(t_end)| judged against |gamma(0)|
                     "rows": [{"name": name, "n": int(np.sum(oc == i)), "colour": OUTCOME_COLOURS[i]}
                              for i, name in reversed(list(enumerate(OUTCOMES)))],
                     **_sliding_gains(spec.base.controller),

@@ -53,6 +53,10 @@ def classify_outcome(final_abs_gamma: Any, prior_abs_gamma: Any, max_abs_gamma: 
       per second for ``c2 = 0.4``), so the run is converging but slower than its span;
     - ``1 offset``: otherwise: |gamma| held (within 10 % over the last second) outside
       ``GAMMA_TOL``: the loop settled at a tilt offset.
+
+    A run shorter than the window has ``g0 = |gamma(0)|`` (:func:`prior_index`): the last three
+    rules then compare its end with its start, and ``offset`` says only that |gamma| changed by
+    less than 10 % over the run, not that it settled (the sweep page says so).
     """
     g1 = np.asarray(final_abs_gamma, dtype=float)
     g0 = np.asarray(prior_abs_gamma, dtype=float)
@@ -116,8 +120,8 @@ def closed_loop_metrics(traj: Trajectory, config: ControllerConfig) -> dict[str,
         and final) [rad], the final ``|thetadot - thetadot_d|`` [rad/s], and the centre and
         radius of the circle the robot traces at the end (:func:`turn_centre`) [m]. For the
         outcome: ``max_abs_gamma`` (over the run) and ``prior_abs_gamma``
-        (``|gamma(t_end - OUTCOME_WINDOW)|``) [rad], and ``outcome``, a code into
-        :data:`OUTCOMES` (:func:`classify_outcome`).
+        (``|gamma(t_end - OUTCOME_WINDOW)|``; ``|gamma(0)|`` for a shorter run) [rad], and
+        ``outcome``, a code into :data:`OUTCOMES` (:func:`classify_outcome`).
     """
     t = traj.t
     gamma = traj.states[Idx.gamma]
