@@ -222,6 +222,17 @@ BAD_BASE = BASE.replace("params: {base: eq14}", "params: {base: eq14, m_ch: -1, 
          ["bad.yaml:7: grid.params.h: parameter h must be positive, got -0.1"]),
         (RANDOM.replace("size: {uniform: [0, 0.3]}", "size: {uniform: [0, 3]}"),
          ["bad.yaml:13: random.relative_errors.keys[0]: parameter m_ch must be positive, got -"]),
+        # a figure that needs numbers, of a column of names: at load, not a ValueError once all had run
+        (GRID.replace("value: energy_max_rel_drift}", "value: model}"),
+         ["bad.yaml:10: report.heatmaps[0].value: 'model' holds names (conventional, modified), not numbers: "
+          "a map colours numbers"]),
+        (GRID.replace("y: energy_max_rel_drift, group: model, logy: true", "y: model"),
+         ["bad.yaml:12: report.curves[0].y: 'model' holds names (conventional, modified), not numbers"]),
+        (GRID.replace("{x: initial_state.gamma, y: energy_max_rel_drift, group: model, logy: true}",
+                      "{x: model, y: energy_max_rel_drift, logx: true}"),
+         ["bad.yaml:12: report.curves[0].x: 'model' holds names (conventional, modified), not numbers"]),
+        (GRID + "  scatter: [{x: initial_state.gamma, y: model}]\n",
+         ["bad.yaml:13: report.scatter[0].y: 'model' holds names (conventional, modified), not numbers"]),
     ],
 )
 def test_bad_sweep_files_exit_2_and_write_nothing(folder: Path, text: str, messages: list[str]) -> None:
@@ -356,11 +367,28 @@ def test_shipped_closed_loop_sweeps_load(name: str) -> None:
 
 
 def test_closed_loop_periods_are_checked(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A varied rate that does not divide t_end is said once, at the rate's key, with how many
+    samples have such a rate: 300 random rates gave 300 lines, one a rate, at simulation.t_end."""
     monkeypatch.setattr(config_sweep, "_load_base", lambda path, case: (_closed_loop_base(), "closed"))
     text = CLOSED.replace("controller.rate_hz: [500, 1000]", "controller.rate_hz: [300.5, 1000]")
-    with pytest.raises(InputError, match="cl.yaml:4: simulation.t_end: t_end = 1 s is not a whole number of "
-                                         "control periods at 300.5 Hz"):
+    with pytest.raises(InputError) as err:
         config_sweep.load_sweep(write(folder, "cl.yaml", text))
+    assert str(err.value).splitlines() == [
+        f"{folder}/cl.yaml:10: grid.controller.rate_hz: t_end = 1 s is not a whole number of control periods "
+        "at 300.5 Hz (16 of 32 samples)"]
+    text = ("name: cl\nbase: base.yaml\ncase: MM\nsimulation: {t_end: 1}\n"
+            "random: {seed: 1, samples: 300, vary: {controller.rate_hz: {uniform: [500, 1000]}}}\n")
+    with pytest.raises(InputError) as err:
+        config_sweep.load_sweep(write(folder, "cl.yaml", text))
+    rates = np.sort(np.random.default_rng(1).uniform(500, 1000, 300))
+    assert str(err.value).splitlines() == [
+        f"{folder}/cl.yaml:5: random.vary.controller.rate_hz: t_end = 1 s is not a whole number of control "
+        f"periods at the rates of 300 of 300 samples (e.g. {rates[0]:g} Hz, {rates[1]:g} Hz)"]
+    # the base case's rate, not varied: at the key that set t_end, as before
+    with pytest.raises(InputError, match="cl.yaml:4: simulation.t_end: t_end = 0.0015 s is not a whole number "
+                                         "of control periods at 1000 Hz$"):
+        config_sweep.load_sweep(write(folder, "cl.yaml", CLOSED.replace(
+            "t_end: 1.0", "t_end: 0.0015").replace("  controller.rate_hz: [500, 1000]\n", "")))
 
 
 def test_controller_values_the_controller_refuses_are_the_files_errors(
@@ -376,6 +404,46 @@ def test_controller_values_the_controller_refuses_are_the_files_errors(
     assert str(err.value).splitlines() == [
         f"{folder}/cl.yaml:6: grid.controller.torque_limit: torque_limit must be positive or None, got 0.0",
         f"{folder}/cl.yaml:7: grid.controller.boundary_layer: boundary_layer must be positive or None, got 0.0"]
+
+
+def test_random_draws_of_a_name_or_a_null_are_the_files_errors(
+    folder: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A relative change of a key the base case leaves null (no torque limit, no boundary layer)
+    or of a model name, and a distribution over a model name, were a TypeError or ValueError of
+    the drawing (an internal error, exit 70); now each is a line of the file at its key."""
+    monkeypatch.setattr(config_sweep, "_load_base", lambda path, case: (_closed_loop_base(), "closed"))
+    text = """\
+        name: rnd
+        base: base.yaml
+        case: MM
+        simulation: {t_end: 1.0}
+        random:
+          seed: 1
+          samples: 3
+          vary:
+            controller.torque_limit: {relative: {uniform: [0, 0.5]}}
+            model: {relative: {uniform: [0, 0.5]}}
+            controller.model: {uniform: [0, 1]}
+            controller.gains.k1: {relative: {uniform: [0, 0.5]}}
+          relative_errors:
+            size: {uniform: [0, 0.5]}
+            keys: [controller.boundary_layer, controller.model, params.h]
+        """
+    with pytest.raises(InputError) as err:
+        config_sweep.load_sweep(write(folder, "rnd.yaml", text))
+    name = "not a number: random draws cannot set it (a grid varies it over a list of names)"
+    null = "is null: there is no value to change by a relative amount (draw its values instead, e.g. random.vary"
+    assert str(err.value).splitlines() == [
+        f"{folder}/rnd.yaml:9: random.vary.controller.torque_limit: the base case's controller.torque_limit "
+        f"{null}: {{controller.torque_limit: {{uniform: [LOW, HIGH]}}}})",
+        f"{folder}/rnd.yaml:10: random.vary.model: model is a name ('modified' in the base case), {name}",
+        f"{folder}/rnd.yaml:11: random.vary.controller.model: controller.model is a name ('modified' in the "
+        f"base case), {name}",
+        f"{folder}/rnd.yaml:15: random.relative_errors.keys[0]: the base case's controller.boundary_layer "
+        f"{null}: {{controller.boundary_layer: {{uniform: [LOW, HIGH]}}}})",
+        f"{folder}/rnd.yaml:15: random.relative_errors.keys[1]: controller.model is a name ('modified' in the "
+        f"base case), {name}"]
 
 
 @pytest.mark.slow  # 4-6 s of CPU: make test-all (CI) runs it, make test leaves it out
@@ -446,6 +514,31 @@ def test_closed_loop_report_counts_outcomes(folder: Path, monkeypatch: pytest.Mo
     # the lost runs' split, only when there are lost runs, and a sentence apart ("recovers.Of" once)
     assert ".Of the" not in html
     assert (f" Of the {counts['lost']} <code>lost</code> runs" in html) == (counts["lost"] > 0)
+
+
+@pytest.mark.parametrize("t_end", [0.002, 1.0])
+def test_outcomes_of_a_run_shorter_than_the_window_claim_no_settling(
+    folder: Path, monkeypatch: pytest.MonkeyPatch, t_end: float
+) -> None:
+    """A run of 2 ms was an ``offset`` that "held within 10 % over the last 1 s ... settled at a
+    tilt offset": a second never run. Shorter than the window, the page says what was compared
+    (its end with its start); the codes, and a run of the window or longer, are unchanged."""
+    monkeypatch.setattr(config_sweep, "_load_base", lambda path, case: (_closed_loop_base(), "closed"))
+    text = (f"name: cl\nbase: base.yaml\ncase: MM\nsimulation: {{t_end: {t_end}}}\n"
+            "grid:\n  initial_state.gamma: [0.1, 0.3]\n")
+    run_sweep.run_sweep(config_sweep.load_sweep(write(folder, "cl.yaml", text)), folder / "out", workers=1)
+    rows = read_csv(folder / "out" / "cl" / "results.csv")
+    html = (folder / "out" / "cl" / "index.html").read_text()
+    settled = "over the last 1 s outside 0.01 rad: settled at a tilt offset"
+    if t_end < sim_metrics.OUTCOME_WINDOW:
+        assert [r["outcome"] for r in rows] == ["1.0", "1.0"]  # (classed as before)
+        assert float(rows[0]["prior_abs_gamma"]) == 0.1  # |gamma(0)|
+        assert settled not in html and "over the last 1 s" not in html
+        assert "|γ| changed by less than 10 % over the whole run, outside 0.01 rad: too short a run to tell " \
+               "whether it settled" in html
+        assert "The run (t_end = 0.002 s) is shorter than the 1 s window" in html
+    else:
+        assert settled in html and "shorter than the 1 s window" not in html
 
 
 def test_a_heatmap_of_two_of_three_varied_columns_says_what_else_its_cells_hold() -> None:

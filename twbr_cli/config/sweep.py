@@ -74,7 +74,6 @@ from ..schema.located import (
     Node,
     Problems,
     compose,
-    read_bool,
     read_file,
     read_int,
     read_list,
@@ -88,6 +87,13 @@ from ..sim.settings import IntegrationSettings
 from .bounds import check_sweep, check_sweep_steps, sweep_steps_of
 from .sampling import DISTRIBUTION_TABLE, LOG_KEYS_TABLE, RANGE_KEYS_TABLE, _draw, _parse_dist, _parse_values
 from .scenario import load_scenario
+from .sweep_report import (
+    REPORT_TABLE,
+    REPORT_TABLES,
+    check_figure_values,
+    check_numeric_figures,
+    parse_report,
+)
 
 SETTING_KEYS = tuple(f.name for f in dataclasses.fields(IntegrationSettings))
 
@@ -136,8 +142,8 @@ RANDOM_TABLE: tuple[Key, ...] = (
 
 RELATIVE_ERRORS_TABLE: tuple[Key, ...] = (
     Key("size", "distribution", doc="the error size of each sample (column `error_size`)", required=True),
-    Key("keys", "list of keys", doc="each becomes base * (1 + size * U(-1, 1)) (columns `rel.<key>`)",
-        required=True),
+    Key("keys", "list of keys", doc="each becomes base * (1 + size * U(-1, 1)) (columns `rel.<key>`); "
+        "each a number in the base case", required=True),
 )
 
 SUCCESS_TABLE: tuple[Key, ...] = (
@@ -145,42 +151,11 @@ SUCCESS_TABLE: tuple[Key, ...] = (
     Key("below", "number", doc="passed when metric < below; without it the metric must be boolean"),
 )
 
-#: What a figure entry of each ``report:`` list takes (a column is a varied key, ``rel.<key>``,
-#: ``error_size``; a metric is one of the sweep's metric columns or ``passed``).
-REPORT_TABLES: dict[str, tuple[Key, ...]] = {
-    "heatmaps": (
-        Key("x", "column", doc="varied column on the horizontal axis", required=True),
-        Key("y", "column", doc="varied column on the vertical axis", required=True),
-        Key("value", "metric or column", doc="coloured value (binned cells show the median)", required=True),
-        Key("bins", "whole number >= 1", "grid: every value; random: 25", "bins per axis"),
-    ),
-    "success": (
-        Key("x", "column", doc="success rate against this column", required=True),
-        Key("bins", "whole number >= 1", "10", "bins along x"),
-    ),
-    "curves": (
-        Key("x", "column", doc="horizontal axis", required=True),
-        Key("y", "metric or column", doc="vertical axis", required=True),
-        Key("group", "column", doc="one line per value of this column"),
-        Key("logx", "boolean", "false", "logarithmic x axis"),
-        Key("logy", "boolean", "false", "logarithmic y axis"),
-    ),
-    "scatter": (
-        Key("x", "column", doc="horizontal axis", required=True),
-        Key("y", "metric or column", doc="vertical axis", required=True),
-        Key("logy", "boolean", "false", "logarithmic y axis"),
-    ),
-}
-
-REPORT_TABLE: tuple[Key, ...] = tuple(
-    Key(section, "list of mappings", doc=f"`{section}` figures (keys below)") for section in REPORT_TABLES)
-
 TOP_KEYS = names(TOP_TABLE)
 SIMULATION_KEYS = names(SIMULATION_TABLE)
 RANDOM_KEYS = names(RANDOM_TABLE)
 RELATIVE_ERRORS_KEYS = names(RELATIVE_ERRORS_TABLE)
 SUCCESS_KEYS = names(SUCCESS_TABLE)
-REPORT_KEYS = names(REPORT_TABLE)
 
 #: The sweep file's sections, as ``docs/formats.md`` lists them.
 SWEEP_SECTIONS: tuple[Section, ...] = (
@@ -192,7 +167,9 @@ SWEEP_SECTIONS: tuple[Section, ...] = (
     Section("grid axis: a log range", "grid.<key>", LOG_KEYS_TABLE),
     Section("random", "random", RANDOM_TABLE),
     Section("distribution", "random.vary.<key>", DISTRIBUTION_TABLE,
-            "Exactly one key; `{relative: DIST}` draws a relative change of the base value instead."),
+            "Exactly one key; `{relative: DIST}` draws a relative change of the base value instead (a "
+            "number: not a null such as an unset torque_limit). A name (`model`, `controller.model`, "
+            "`integration.method`) is not drawn: a grid varies it over a list."),
     Section("random.relative_errors", "random.relative_errors", RELATIVE_ERRORS_TABLE),
     Section("success (as a mapping)", "success", SUCCESS_TABLE),
     Section("report", "report", REPORT_TABLE),
@@ -380,38 +357,7 @@ def parse_sweep(text: str, source: str, folder: Path) -> SweepSpec:
                 if metric is not None:
                     success, success_node = (metric, threshold), sm["metric"]
 
-    report: dict[str, list[dict[str, Any]]] = {section: [] for section in REPORT_KEYS}
-    entry_nodes: dict[str, list[dict[str, Node]]] = {section: [] for section in REPORT_KEYS}
-    rep = read_mapping(top["report"], problems, REPORT_KEYS) if "report" in top else None
-    for section, entries in (rep or {}).items():
-        if section not in REPORT_TABLES:
-            continue
-        if not isinstance(entries.value, list):
-            problems.add(entries, entries.path, "must be a list of figures, e.g. [{x: KEY, ...}]")
-            continue
-        table = REPORT_TABLES[section]
-        for item in entries.value:
-            e = read_mapping(item, problems, names(table), required_names(table))
-            if e is None:
-                continue
-            entry: dict[str, Any] = {}
-            for key, child in e.items():
-                if key == "bins":
-                    value = read_int(child, problems)
-                elif key in ("logx", "logy"):
-                    value = read_bool(child, problems)
-                elif key in names(table):
-                    value = read_string(child, problems)
-                else:
-                    continue
-                if value is not None:
-                    entry[key] = value
-            for key in ("x",) + (("y",) if section == "heatmaps" else ()) + ("group",):
-                if key in entry and columns and entry[key] not in columns:
-                    known = ", ".join(sorted(columns))
-                    problems.add(e[key], e[key].path, f"{entry[key]!r} is not a varied column ({known})")
-            report[section].append(entry)
-            entry_nodes[section].append(e)
+    report, entry_nodes = parse_report(top.get("report"), problems, columns)
 
     if base is not None:
         metrics = set(metric_names(base, simulation.path))
@@ -432,10 +378,8 @@ def parse_sweep(text: str, source: str, folder: Path) -> SweepSpec:
             problems.add(success_node, success_node.path if success_node is not None else "success",
                          f"{success[0]!r} is not a yes/no metric ({flags}); for a number give "
                          f"{{metric: {success[0]}, below: VALUE}}")
-        for section, key in (("heatmaps", "value"), ("curves", "y"), ("scatter", "y")):
-            for entry, e in zip(report[section], entry_nodes[section]):
-                if key in entry and entry[key] not in known and entry[key] not in columns:
-                    problems.add(e[key], e[key].path, f"unknown metric {entry[key]!r}")
+        check_figure_values(report, entry_nodes, known, columns, problems)
+        check_numeric_figures(report, entry_nodes, samples, problems)
         _check_periods(base, simulation, samples, problems, top, sim_nodes, key_nodes)
         _check_work(base, simulation, samples, problems, top, sim_nodes)
         _check_values(base, samples, varied, problems, key_nodes, top)
@@ -477,6 +421,13 @@ def _parse_random(node: Node, problems: Problems, base: Case | None, key_ok: Any
         n = None
     plan: list[tuple[str, tuple[str, float, float], bool]] = []  # key, distribution, relative
     ok = True
+
+    def drawable(key: str, at: Node, relative: bool) -> bool:
+        why = _draw_problem(key, base, relative) if base is not None else None
+        if why:
+            problems.add(at, at.path, why)
+        return why is None
+
     given = 0
     names_of: list[str] = []  # the columns this section makes
     if "vary" in rnd:
@@ -492,7 +443,7 @@ def _parse_random(node: Node, problems: Problems, base: Case | None, key_ok: Any
                 dist = _parse_dist(spec.value["relative"], problems)
             else:
                 dist = _parse_dist(spec, problems)
-            if dist is None:
+            if dist is None or not drawable(key, spec, relative):
                 ok = False
                 continue
             plan.append((key, dist, relative))
@@ -510,7 +461,7 @@ def _parse_random(node: Node, problems: Problems, base: Case | None, key_ok: Any
         given += len(items or [])
         for item in items or []:
             key = read_string(item, problems)
-            if key is not None and key_ok(key, item):
+            if key is not None and key_ok(key, item) and drawable(key, item, True):
                 error_keys.append(key)
                 key_nodes.setdefault(key, item)
             else:
@@ -540,6 +491,21 @@ def _parse_random(node: Node, problems: Problems, base: Case | None, key_ok: Any
             draw = sizes * rng.uniform(-1.0, 1.0, n)
             samples[f"rel.{key}"] = draw
             samples[key] = float(base_value(key, base)) * (1.0 + draw)
+
+
+def _draw_problem(key: str, base: Case, relative: bool) -> str | None:
+    """Why random draws cannot set ``key`` of ``base`` (None if they can): a name (a model, a
+    method) is no number to draw, and a relative change needs a number in the base case to
+    change (a torque limit or boundary layer of null has none). Each was a TypeError or
+    ValueError of the drawing, an internal error, before."""
+    value = base_value(key, base)
+    if isinstance(value, str):
+        return (f"{key} is a name ({value!r} in the base case), not a number: random draws cannot set "
+                "it (a grid varies it over a list of names)")
+    if relative and value is None:
+        return (f"the base case's {key} is null: there is no value to change by a relative amount "
+                f"(draw its values instead, e.g. random.vary: {{{key}: {{uniform: [LOW, HIGH]}}}})")
+    return None
 
 
 def _check_periods(base: Case, sim: Simulation, samples: dict[str, np.ndarray], problems: Problems,
