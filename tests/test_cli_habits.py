@@ -317,3 +317,23 @@ def test_a_usage_error_is_one_line(args: list[str], line: str) -> None:
     res = CliRunner().invoke(app, args, prog_name="twbr")
     assert res.exit_code == 2, res.output
     assert len(res.stderr.strip().splitlines()) == 1 and res.stderr.startswith(line), res.stderr
+
+
+def test_sigterm_while_the_cli_is_imported_is_one_line_and_130() -> None:
+    """SIGTERM before the CLI had installed its handlers (on a loaded machine the import took a
+    second) killed twbr by the signal: exit 143, not a word. The console entry takes SIGTERM and
+    SIGHUP as Ctrl-C from its first line."""
+    code = (
+        "import builtins, os, signal, sys\n"
+        "import twbr_cli.__main__ as entry\n"
+        "real = builtins.__import__\n"
+        "def importing(name, *a, **k):\n"
+        "    if name == 'cli' and not getattr(importing, 'sent', False):\n"
+        "        importing.sent = True\n"
+        "        os.kill(os.getpid(), signal.SIGTERM)\n"
+        "    return real(name, *a, **k)\n"
+        "builtins.__import__ = importing\n"
+        "sys.argv = ['twbr', '--version']\n"
+        "entry.main()\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert (done.returncode, done.stderr) == (130, "interrupted: nothing was written\n"), done

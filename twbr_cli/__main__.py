@@ -8,6 +8,7 @@ about 0.1 s) is the first thing every command does, and a Ctrl-C in that moment 
 from __future__ import annotations
 
 import logging
+import signal
 import sys
 import warnings
 
@@ -50,14 +51,21 @@ class OnceLogHandler(logging.Handler):
             sys.stderr.write(f"warning: {message}\n")
 
 
+def _stopped(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
 def main() -> None:
-    """Import the CLI and run it (:func:`twbr_cli.cli.main`); interrupted while importing: one
-    line, exit code 130 (:data:`twbr_cli.errors.EXIT_INTERRUPTED`). For ``run`` and
+    """Import the CLI and run it (:func:`twbr_cli.cli.main`); interrupted while importing (Ctrl-C,
+    SIGTERM or SIGHUP): one line, exit code 130 (:data:`twbr_cli.errors.EXIT_INTERRUPTED`). For ``run`` and
     ``reproduce-paper`` the case engine's worker is started first (:func:`twbr_cli.run.engine.prestart`).
     Warnings and libraries' logged warnings print as one line (:func:`warning_line`,
     :class:`OnceLogHandler`), here and in every worker forked from here."""
     warnings.formatwarning = warning_line
     logging.getLogger().addHandler(OnceLogHandler())
+    for name in ("SIGTERM", "SIGHUP"):  # as Ctrl-C from now, not only once the CLI is imported (a
+        if hasattr(signal, name):       # loaded machine took a second: SIGTERM then killed it, 143)
+            signal.signal(getattr(signal, name), _stopped)
     try:
         if _engine_ahead(sys.argv):
             from .run import engine
