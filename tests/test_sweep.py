@@ -675,3 +675,22 @@ def test_a_driven_open_loop_sweep_means_the_same_on_both_paths(folder: Path) -> 
         assert idle["passed"] == driven["passed"] == "1"
     assert float(rows["batch"][1]["energy_max_rel_drift"]) == pytest.approx(
         float(rows["single"][1]["energy_max_rel_drift"]), rel=1e-6)
+
+
+def test_the_success_figure_and_table_follow_the_values_swept() -> None:
+    """An rtol grid of 1e-10, 1e-7, 1e-4 was drawn on a linear axis (two points on top of each
+    other) and binned '-4.985e-08 .. 5.005e-08' (a negative rtol); boundary layers 0, 0.02 and
+    0.05 read '-0.01 .. 0.01'. A bin a value now shows the value, and a log-spaced column gets a
+    log axis and bins equal in log."""
+    from twbr_cli.report import sweep as report_sweep
+
+    table = {"integration.rtol": np.repeat([1e-10, 1e-7, 1e-4], 2), "passed": np.array([1, 1, 1, 0, 0, 0.0])}
+    make, rows = report_sweep.success_maker(table, "integration.rtol")
+    assert [(r["x"], r["n"], r["rate"]) for r in rows] == [("1e-10", 2, 1.0), ("1e-07", 2, 0.5), ("0.0001", 2, 0.0)]
+    assert make().axes[0].get_xscale() == "log"
+    table = {"controller.boundary_layer": np.array([0, 0.02, 0.05]), "passed": np.array([0, 1, 1.0])}
+    make, rows = report_sweep.success_maker(table, "controller.boundary_layer")
+    assert [r["x"] for r in rows] == ["0", "0.02", "0.05"]
+    assert make().axes[0].get_xscale() == "linear"
+    many = {"initial_state.u": np.linspace(0, 1, 500), "passed": np.ones(500)}
+    assert report_sweep.success_maker(many, "initial_state.u", 10)[1][0]["x"] == "0 .. 0.1"  # binned: ranges

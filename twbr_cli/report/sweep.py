@@ -278,8 +278,13 @@ def success_maker(
         rows = [{"x": v, "n": int(np.sum(xv == v)), "rate": r} for v, r in zip(labels, rates)]
     else:
         xv = np.asarray(xv, float)
-        centres, edges = _edges(xv, bins)
-        idx = _bin(xv, edges)
+        logx = colour_scale(xv)[0] == "log"  # a log-spaced rtol: bins equal in log, a log axis
+        scaled = np.log10(xv) if logx else xv
+        centres, edges = _edges(scaled, bins)
+        idx = _bin(scaled, edges)
+        distinct = np.unique(scaled[np.isfinite(scaled)]).size == centres.size  # a bin a value
+        if logx:
+            centres, edges = 10.0**centres, 10.0**edges
         n = np.bincount(idx, minlength=centres.size)
         k = np.bincount(idx, weights=passed, minlength=centres.size)
         with np.errstate(invalid="ignore"):
@@ -289,8 +294,10 @@ def success_maker(
         with np.errstate(invalid="ignore", divide="ignore"):
             mid = (rate + z * z / (2 * n)) / (1 + z * z / n)
             half = z * np.sqrt(rate * (1 - rate) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-        rows = [{"x": f"{edges[i]:.4g} .. {edges[i + 1]:.4g}", "n": int(n[i]),
-                 "rate": float(rate[i]) if n[i] else math.nan} for i in range(centres.size)]
+        # a bin a value: the value (its edges are midpoints, the outer ones made up: "-0.01 .. 0.03"
+        # of a boundary layer of 0 to 0.05); else the bin's range
+        rows = [{"x": f"{centres[i]:.4g}" if distinct else f"{edges[i]:.4g} .. {edges[i + 1]:.4g}",
+                 "n": int(n[i]), "rate": float(rate[i]) if n[i] else math.nan} for i in range(centres.size)]
         if "outcome" in table:  # how the samples of each bin ended, not only whether they passed
             oc = np.asarray(table["outcome"], float)
             for i, r in enumerate(rows):
@@ -306,6 +313,8 @@ def success_maker(
                             label="95 % interval")
             ax.plot(centres, rate, "o-", color="#1b6ca8", label="success rate")
             ax.legend(frameon=False)
+            if logx:
+                ax.set_xscale("log")
         ax.set_ylim(-0.03, 1.03)
         ax.set_xlabel(label(x))
         ax.set_ylabel("success rate")
