@@ -7,6 +7,7 @@ import dataclasses
 import json
 import re
 import textwrap
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -694,3 +695,34 @@ def test_the_success_figure_and_table_follow_the_values_swept() -> None:
     assert make().axes[0].get_xscale() == "linear"
     many = {"initial_state.u": np.linspace(0, 1, 500), "passed": np.ones(500)}
     assert report_sweep.success_maker(many, "initial_state.u", 10)[1][0]["x"] == "0 .. 0.1"  # binned: ranges
+
+
+def test_sweep_figures_of_undefined_or_repeated_values_say_what_they_show() -> None:
+    """A tracking metric of a 2 s run (measured from 5 s on) was a grey map labelled 'the state
+    left the numbers'; a settling time of 0 s in one sample was drawn as a yes/no fraction; a
+    curve of only NaN was an empty frame; a log scatter with no positive value warned and drew
+    nothing; a curve through samples that differ in another varied column zig-zagged."""
+    from matplotlib.text import Text
+
+    from twbr_cli.report import sweep as report_sweep
+
+    n = 4
+    table = {"initial_state.gamma": np.array([-0.2, -0.2, 0.2, 0.2]), "controller.gains.k3": np.array([1, 2, 1, 2.0]),
+             "max_abs_theta_dot_error": np.full(n, np.nan), "settle_time_gamma": np.array([0.0, np.nan, np.nan, np.nan]),
+             "final_gamma": np.zeros(n), "final_abs_gamma": np.array([0.1, 0.3, 0.2, 0.4])}
+    assert report_sweep.nonfinite_meaning("max_abs_theta_dot_error", table, 2.0).startswith("not measured (tracking")
+    assert report_sweep.nonfinite_meaning("settle_time_gamma", table, 2.0) == "never settled within the run (NaN)"
+    table_lost = dict(table, final_gamma=np.full(n, np.nan))
+    assert report_sweep.nonfinite_meaning("settle_time_gamma", table_lost, 2.0).endswith("(the state left the numbers)")
+    fig = report_sweep.heatmap(table, "initial_state.gamma", "controller.gains.k3", "settle_time_gamma")
+    assert not any("fraction" in ax.get_ylabel() for ax in fig.axes)  # a time, not a yes/no
+    empty = report_sweep.curve(table, "initial_state.gamma", "max_abs_theta_dot_error")
+    assert any(t.get_text().startswith("no sample has a finite") for t in empty.findobj(Text))
+    zig = report_sweep.curve(table, "initial_state.gamma", "final_abs_gamma")
+    (line,) = [ln for ln in zig.axes[0].get_lines() if ln.get_linestyle() == "-"]
+    assert list(line.get_ydata()) == [0.2, 0.30000000000000004]  # the median at each x
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fig = report_sweep.scatter(dict(table, outcome=np.zeros(n)), "initial_state.gamma", "settle_time_gamma",
+                                   logy=True)
+    assert fig.axes[0].get_yscale() == "linear"

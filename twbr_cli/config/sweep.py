@@ -83,6 +83,7 @@ from ..schema.located import (
 )
 from ..schema.reference import Key, Section, names, required_names
 from ..sim import batch
+from ..sim.metrics import FLAG_METRICS
 from ..sim.settings import IntegrationSettings
 from .bounds import check_sweep, check_sweep_steps, sweep_steps_of
 from .sampling import DISTRIBUTION_TABLE, LOG_KEYS_TABLE, RANGE_KEYS_TABLE, _draw, _parse_dist, _parse_values
@@ -227,7 +228,7 @@ def base_value(key: str, base: Case) -> Any:
 
 #: The yes/no columns of results.csv (1 or 0): the only metrics ``success: NAME`` may name
 #: without ``below`` (``passed`` is the column ``success`` sets).
-FLAG_COLUMNS: tuple[str, ...] = ("passed", "balanced", "failed")
+FLAG_COLUMNS: tuple[str, ...] = FLAG_METRICS
 
 
 def metric_names(base: Case, path: str) -> tuple[str, ...]:

@@ -17,7 +17,7 @@ from matplotlib.figure import Figure
 
 from .. import __version__
 from ..records import SweepResult, SweepSpec
-from ..sim.metrics import GAMMA_TOL, OUTCOME_HELD, OUTCOME_WINDOW, OUTCOMES
+from ..sim.metrics import FLAG_METRICS, GAMMA_TOL, OUTCOME_HELD, OUTCOME_WINDOW, OUTCOMES, TRACKING_FROM
 from .common import generated, render_page, stylesheet
 from .figures import collect, draw, start_drawing
 from .quantities import DIVERGED_ABOVE, count_diverged, diverged, label, name
@@ -47,8 +47,23 @@ def _bin(v: np.ndarray, edges: np.ndarray) -> np.ndarray:
 OUTCOME_COLOURS: tuple[str, ...] = ("#d73027", "#fdae61", "#a6d96a", "#1a9850")
 #: Colour of a cell whose samples have no finite value of the metric.
 NONFINITE_COLOUR = "#3b3b3b"
-#: What a non-finite value of a metric means (legend text).
+#: What a non-finite value of a metric means (legend text), when the run's state stayed finite.
 NONFINITE_MEANING = {"settle_time_gamma": "never settled within the run (NaN)"}
+#: The metrics measured from t = TRACKING_FROM on: undefined in a shorter run.
+TRACKING_METRICS = frozenset({"max_abs_theta_dot_error", "rms_theta_dot_error"})
+
+
+def nonfinite_meaning(value: str, table: dict[str, np.ndarray], t_end: float | None) -> str:
+    """What the grey cells of a map of ``value`` mean: the state left the numbers (every such
+    sample's final state is not finite), or the metric is not defined for the run (tracking
+    measured from 5 s on in a shorter run; a settling time of a run that never settled)."""
+    z = np.asarray(table[value], float)
+    final = np.asarray(table.get("final_gamma", np.full(z.shape, np.nan)), float)
+    if np.all(~np.isfinite(final[~np.isfinite(z)])):
+        return "no finite value (the state left the numbers)"
+    if value in TRACKING_METRICS and t_end is not None and t_end <= TRACKING_FROM:
+        return f"not measured (tracking counts from t = {TRACKING_FROM:g} s, after this run's end)"
+    return NONFINITE_MEANING.get(value, "no value (not defined for the run, or the state left the numbers)")
 #: A positive metric whose finite values span more decades than this is drawn on a log scale.
 LOG_DECADES = 3.0
 
@@ -81,6 +96,8 @@ def scatter(table: dict[str, np.ndarray], x: str, y: str, logy: bool = False) ->
     ax = fig.add_subplot()
     xv = np.asarray(table[x], float)
     yv = np.asarray(table[y], float)
+    # a log axis only with a positive value to show (matplotlib warned, and drew nothing)
+    use_log = logy and bool(np.any(np.isfinite(yv) & (yv > 0)))
     if "outcome" in table:
         oc = np.asarray(table["outcome"], float)
         for i, (outcome, colour) in enumerate(zip(OUTCOMES, OUTCOME_COLOURS)):
@@ -88,13 +105,18 @@ def scatter(table: dict[str, np.ndarray], x: str, y: str, logy: bool = False) ->
             ax.plot(xv[sel], yv[sel], "o", ms=3, alpha=0.7, color=colour,
                     label=f"{outcome} ({int(np.sum(oc == i))})")
         nonfinite = int(np.sum(~np.isfinite(yv)))
-        if nonfinite:
-            ax.plot([], [], "o", color="none", label=f"not drawn: {nonfinite} non-finite")
+        off_log = int(np.sum(np.isfinite(yv) & (yv <= 0))) if use_log else 0
+        parts = ([f"{nonfinite} non-finite"] if nonfinite else []) + ([f"{off_log} not positive (log axis)"]
+                                                                        if off_log else [])
+        if parts:
+            ax.plot([], [], "o", color="none", label="not drawn: " + ", ".join(parts))
+        if logy and not use_log:
+            ax.plot([], [], "o", color="none", label="linear axis: no positive value to draw on a log one")
     else:
         ax.plot(xv, yv, "o", ms=3, alpha=0.7, color="#1b6ca8")
     if y == "final_abs_gamma":
         ax.axhline(GAMMA_TOL, color="black", ls="--", lw=1, label=f"{GAMMA_TOL:g} rad (balanced below)")
-    if logy:
+    if use_log:
         ax.set_yscale("log")
     ax.set_xlabel(label(x))
     ax.set_ylabel(label(y))
@@ -178,7 +200,7 @@ def heatmap_maker(table: dict[str, np.ndarray], x: str, y: str, value: str, bins
     with np.errstate(invalid="ignore"):
         mean = total / count
     notes: list[str] = []
-    boolean = set(np.unique(zv[ok])).issubset({0.0, 1.0})
+    boolean = value in FLAG_METRICS  # (a settling time of 0 s in one sample is no yes/no)
     when = f" at t_end = {t_end:g} s" if t_end is not None else ""
     if value == "outcome":
         votes = np.zeros((len(OUTCOMES),) + shape)
@@ -211,6 +233,7 @@ def heatmap_maker(table: dict[str, np.ndarray], x: str, y: str, value: str, bins
         notes.append(f"A cell holds up to {int(samples.max())} samples, which differ also in {shown}.")
     empty = (samples > 0) & (count == 0)
     n_nonfinite = int(np.sum(~ok))
+    meaning = nonfinite_meaning(value, table, t_end) if n_nonfinite else ""
 
     def make() -> Figure:
         from matplotlib.colors import BoundaryNorm, ListedColormap, LogNorm
@@ -234,11 +257,11 @@ def heatmap_maker(table: dict[str, np.ndarray], x: str, y: str, value: str, bins
             mesh = ax.pcolormesh(ex, ey, np.ma.masked_invalid(cells), cmap="viridis", norm=norm,
                                  shading="flat")
             log_note = " (log scale)" if scale == "log" else ""
-            fig.colorbar(mesh, ax=ax, label=f"median {label(value)}{log_note}")
+            if np.any(np.isfinite(cells)):  # (every cell grey: a colour bar would scale nothing)
+                fig.colorbar(mesh, ax=ax, label=f"median {label(value)}{log_note}")
         if np.any(empty):
             ax.pcolormesh(ex, ey, np.ma.masked_where(~empty, np.ones(shape)),
                           cmap=ListedColormap([NONFINITE_COLOUR]), vmin=0, vmax=1, shading="flat")
-            meaning = NONFINITE_MEANING.get(value, "no finite value (the state left the numbers)")
             handles.append(Patch(color=NONFINITE_COLOUR, label=f"{meaning}: {n_nonfinite} samples"))
         if mark is not None and x not in labels and y not in labels:
             (h,) = ax.plot([mark[0]], [mark[1]], marker="x", color="black", markersize=10, mew=2, ls="none",
@@ -326,24 +349,45 @@ def success_maker(
 
 def curve(table: dict[str, np.ndarray], x: str, y: str, group: str | None = None,
           logx: bool = False, logy: bool = False) -> Figure:
-    """``y`` against ``x``, one line per value of ``group`` (e.g. energy drift against rtol per model)."""
+    """``y`` against ``x``, one line per value of ``group`` (e.g. energy drift against rtol per model).
+
+    Where a line has several samples at one ``x`` (the sweep varies another column too) its
+    samples are points and the line joins their median at each ``x``, said in the legend: a
+    line through every sample zig-zagged between them. With no finite ``y`` at all the panel
+    says so instead of being empty."""
     fig = Figure(figsize=(6.4, 4.2), layout="constrained")
     ax = fig.add_subplot()
     groups = sorted(set(table[group].tolist())) if group else [None]
+    any_finite = False
     for gval in groups:
         sel = np.ones(len(table[x]), bool) if gval is None else (table[group] == gval)
         xs = np.asarray(table[x], float)[sel]
         ys = np.asarray(table[y], float)[sel]
-        order = np.argsort(xs)
-        ax.plot(xs[order], ys[order], "o-", label=str(gval) if gval is not None else y)
+        any_finite |= bool(np.any(np.isfinite(ys)))
+        name_ = str(gval) if gval is not None else y
+        ux = np.unique(xs[np.isfinite(xs)])
+        if ux.size < np.sum(np.isfinite(xs)):
+            (pts,) = ax.plot(xs, ys, "o", ms=3, alpha=0.45)
+            with np.errstate(all="ignore"):
+                med = np.array([np.nanmedian(ys[xs == u]) if np.any(np.isfinite(ys[xs == u])) else np.nan
+                                for u in ux])
+            ax.plot(ux, med, "-", color=pts.get_color(),
+                    label=f"{name_}: median of the {int(round(xs.size / ux.size))} samples at each x")
+        else:
+            order = np.argsort(xs)
+            ax.plot(xs[order], ys[order], "o-", label=name_)
     if logx:
         ax.set_xscale("log")
-    if logy:
+    if logy and any_finite and np.any(np.asarray(table[y], float) > 0):
         ax.set_yscale("log")
     ax.set_xlabel(label(x))
     ax.set_ylabel(label(y))
     ax.grid(alpha=0.3, which="both")
-    ax.legend(frameon=False, title=name(group) if group else None)
+    if not any_finite:
+        ax.text(0.5, 0.5, f"no sample has a finite {y}", transform=ax.transAxes, ha="center", va="center",
+                color="#555555")
+    else:
+        ax.legend(frameon=False, title=name(group) if group else None, fontsize="small")
     return fig
 
 

@@ -18,6 +18,9 @@ GAMMA_TOL = 0.01
 
 #: Time [s] after which the yaw-rate tracking error is measured.
 TRACKING_FROM = 5.0
+#: The yes/no columns of a sweep's results (1 or 0; a cell of a map: the fraction of its samples):
+#: ``passed`` (what ``success:`` sets), ``balanced``, ``failed`` (the integration failed).
+FLAG_METRICS: tuple[str, ...] = ("passed", "balanced", "failed")
 
 #: Window [s] at the end of a run over which :func:`classify_outcome` judges convergence.
 OUTCOME_WINDOW = 1.0
