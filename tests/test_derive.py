@@ -580,6 +580,10 @@ def test_cli_derive_bad_options() -> None:
     assert result.exit_code == 2 and "--format" in result.output
     result = runner.invoke(app, ["derive", "--model", "kim"])
     assert result.exit_code == 2 and "--model" in result.output
+    for bad in ("-3", "1.5"):  # numpy's default_rng takes whole numbers >= 0: a usage error, not a bug
+        result = runner.invoke(app, ["derive", "--check", "--samples", "5", "--seed", bad])
+        assert result.exit_code == 2 and "--seed" in result.output, result.output
+        assert "internal error" not in result.output
 
 
 def test_cli_derive_without_sympy(monkeypatch: pytest.MonkeyPatch) -> None:

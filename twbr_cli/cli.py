@@ -416,7 +416,7 @@ def derive(
         bool, typer.Option("--check", help="Evaluate the derivation against twbr's models.")
     ] = False,
     samples: Annotated[int, typer.Option("--samples", min=1, help="--check: random states.")] = 2000,
-    seed: Annotated[int, typer.Option("--seed", help="--check: seed of the random states.")] = 0,
+    seed: Annotated[int, typer.Option("--seed", min=0, help="--check: seed of the random states.")] = 0,
     model: Annotated[
         DeriveModel,
         typer.Option("--model", case_sensitive=False, help="modified (MM) or conventional (CM)."),
