@@ -586,19 +586,6 @@ def test_cli_derive_bad_options() -> None:
         assert "internal error" not in result.output
 
 
-def test_cli_derive_without_sympy(monkeypatch: pytest.MonkeyPatch) -> None:
-    # derive imports sympy on first use (twbr_cli/derive/_sympy.py): hide it from the import system
-    monkeypatch.setitem(sys.modules, "sympy", None)
-    derive.symbols.cache_clear()
-    try:
-        result = runner.invoke(app, ["derive", "--check"])
-    finally:
-        monkeypatch.undo()
-        derive.symbols.cache_clear()
-    lines = result.output.strip().splitlines()
-    assert result.exit_code == 1 and len(lines) == 1 and "twbr[derive]" in lines[0]
-
-
 def test_import_does_not_import_sympy() -> None:
     """``import twbr_cli.derive`` leaves sympy unimported (~0.35 s) until a derivation runs."""
     code = "import sys, twbr_cli.derive as d; assert 'sympy' not in sys.modules; d.symbols(); assert 'sympy' in sys.modules"

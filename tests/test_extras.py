@@ -2,6 +2,8 @@
 
 ``dask[distributed]`` is the ``dask`` extra, used only by ``twbr sweep --scheduler``; without it
 that option prints one line naming ``pip install 'twbr[dask]'`` and exits 2, writing nothing.
+``sympy`` is the ``derive`` extra: without it ``twbr derive`` (and ``--check``) prints one line
+naming ``pip install 'twbr[derive]'`` and exits 2, never 1, which is a failed check.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
+from twbr_cli import derive
 from twbr_cli.cli import app
 from twbr_cli.errors import EXIT_INPUT
 from twbr_cli.run import executor
@@ -129,3 +132,25 @@ def test_scheduler_without_dask_is_one_line_naming_the_extra(tmp_path: Path,
     assert res.output.splitlines() == [f"error: {executor.DASK_MISSING}"]
     assert "pip install 'twbr[dask]'" in executor.DASK_MISSING
     assert not (out / "grid").exists() and not list(out.glob(".grid*")), "nothing written"
+
+
+class _NoSympy:
+    """An import finder that refuses sympy, as an install without the ``derive`` extra does."""
+
+    def find_spec(self, name: str, path: object = None, target: object = None) -> None:
+        if name == "sympy" or name.startswith("sympy."):
+            raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+        return None
+
+
+@pytest.mark.parametrize("args", [["derive"], ["derive", "--check", "--samples", "5"],
+                                  ["derive", "--format", "latex", "--model", "CM"]])
+def test_derive_without_sympy_is_one_line_naming_the_extra(args: list[str],
+                                                           monkeypatch: pytest.MonkeyPatch) -> None:
+    for name in [m for m in sys.modules if m == "sympy" or m.startswith("sympy.")]:
+        monkeypatch.delitem(sys.modules, name)  # imported by another test: forgotten for this one
+    monkeypatch.setattr(sys, "meta_path", [_NoSympy(), *sys.meta_path])
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == EXIT_INPUT, res.output  # not 1: that is a declared check that failed
+    assert res.output.splitlines() == [f"error: {derive.SYMPY_MISSING}"]
+    assert "pip install 'twbr[derive]'" in derive.SYMPY_MISSING

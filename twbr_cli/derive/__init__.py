@@ -42,7 +42,8 @@ Newton-Euler; in process memory only, ~8 s), :func:`check_models` and :func:`ren
 
 The modules, each importing only those above it in this list (no cycles):
 
-- :mod:`._sympy`: ``sm`` and ``me``, sympy imported on first use; :class:`SympyMissing`;
+- :mod:`._sympy`: ``sm`` and ``me``, sympy imported on first use; :class:`SympyMissing`
+  (exit 2, its line :data:`SYMPY_MISSING`);
 - :mod:`.robot`: :func:`symbols`, :class:`Robot` / :func:`build_robot`, the rolling
   constraints (:func:`contact_constraints`, Table 1) and :func:`admissible_motions`;
 - :mod:`.kane`: :func:`derive_kane`; :mod:`.lagrange`: :func:`lagrangian`,
@@ -65,7 +66,7 @@ functions, but not to be imported: ``import twbr_cli.derive`` does not import sy
 
 from __future__ import annotations
 
-from ._sympy import SympyMissing, me, sm
+from ._sympy import SYMPY_MISSING, SympyMissing, me, sm
 from .cache import _cache_path as _cache_path
 from .cache import _compute_derived as _compute_derived
 from .cache import _derived as _derived
@@ -96,11 +97,11 @@ from .robot import (
 )
 
 __all__ = [
-    "AFFINE_NAMES", "CHECK_TOLERANCE", "CONTACT_NAMES", "TABLE1_ORDER", "ZERO_DYNAMICS_NAMES",
-    "Robot", "SympyMissing", "admissible_motions", "appendix2_coefficients", "appendix2_numeric",
-    "appendix2_printed", "build_robot", "check_models", "check_residuals", "contact_constraints",
-    "contact_forces", "contact_forces_numeric", "derive_kane", "derive_lagrange", "derive_lagrange_full",
-    "energy_rate_identity", "eq14_printed", "eq40_printed", "equation_terms", "equations", "lagrangian",
-    "me", "models_doc_equations", "modified_term_of", "render_equations", "sm", "symbols",
-    "table1_constraints", "table1_qdot_constraints",
+    "AFFINE_NAMES", "CHECK_TOLERANCE", "CONTACT_NAMES", "SYMPY_MISSING", "TABLE1_ORDER",
+    "ZERO_DYNAMICS_NAMES", "Robot", "SympyMissing", "admissible_motions", "appendix2_coefficients",
+    "appendix2_numeric", "appendix2_printed", "build_robot", "check_models", "check_residuals",
+    "contact_constraints", "contact_forces", "contact_forces_numeric", "derive_kane", "derive_lagrange",
+    "derive_lagrange_full", "energy_rate_identity", "eq14_printed", "eq40_printed", "equation_terms",
+    "equations", "lagrangian", "me", "models_doc_equations", "modified_term_of", "render_equations", "sm",
+    "symbols", "table1_constraints", "table1_qdot_constraints",
 ]

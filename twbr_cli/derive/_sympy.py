@@ -14,13 +14,18 @@ import importlib
 from types import ModuleType
 from typing import Any
 
-from ..errors import TwbrError
+from ..errors import InputError
+
+#: The one line ``twbr derive`` prints when sympy is not installed (it is an optional extra).
+SYMPY_MISSING = "twbr derive needs sympy, which is not installed: pip install 'twbr[derive]'"
 
 
-class SympyMissing(TwbrError):
-    """sympy is not installed: the derivation needs the ``derive`` extra."""
+class SympyMissing(InputError):
+    """sympy is not installed: the derivation needs the ``derive`` extra.
 
-    exit_code = 1
+    An input error (exit 2), as a missing mujoco, Dask or ffmpeg is: exit 1 is a declared check
+    that failed, and ``twbr derive --check`` must not look like a failed check without sympy.
+    """
 
 
 class _LazyModule:
@@ -61,4 +66,4 @@ def _require_sympy() -> None:
         importlib.import_module("sympy")
         importlib.import_module("sympy.physics.mechanics")
     except ImportError:
-        raise SympyMissing("twbr derive needs sympy: install it with  pip install 'twbr[derive]'") from None
+        raise SympyMissing(SYMPY_MISSING) from None
