@@ -11,6 +11,7 @@ import pytest
 from typer.testing import CliRunner
 
 from twbr_cli.cli import app
+from twbr_cli.config.scenario import load_scenario
 from twbr_cli.config.sweep import load_sweep
 from twbr_cli.control import linearize as lin
 from twbr_cli.dynamics.params import RobotParams
@@ -52,6 +53,30 @@ def test_linearize_prints_the_controllers_linearisation(folder: Path) -> None:
     A, B = lin.state_space(p, "MM", lin.reference_equilibrium(p, "MM", "turn", 1.0, 0.0))  # SMC: u(0) = 0
     assert np.array_equal(np.array(d["A"]), A) and np.array_equal(np.array(d["B"]), B)
     assert d["source"] == "controller" and "lqr" not in d
+
+
+def test_linearize_follows_the_cases_own_about_and_says_so(folder: Path) -> None:
+    """Without --about an LQR case is linearised about its controller's own ``about`` (here the
+    default, turn): the gain printed is the one its run uses. Given --about elsewhere, the text
+    says that gain is not the run's."""
+    config = next(c for c in load_scenario(folder / "s.yaml").cases if c.id == "LQR").controller
+    assert config.about == "turn"
+    res = CliRunner().invoke(app, ["linearize", str(folder / "s.yaml"), "--case", "LQR", "--json"])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.output)
+    assert (d["about"], d["about_from"], d["lqr"]["about"], d["lqr"]["run_about"]) == ("turn", "controller",
+                                                                                      "turn", "turn")
+    assert np.allclose(np.array(d["lqr"]["K"]), config.gain, rtol=1e-12, atol=0)  # the run's gain
+    text = CliRunner().invoke(app, ["linearize", str(folder / "s.yaml"), "--case", "LQR"]).output
+    assert text.splitlines()[0].endswith("linearised about the steady turn u = 0.5 m/s, theta_dot = 1 rad/s "
+                                         "(its controller's about: turn)")
+    assert "not the gain" not in text
+    other = CliRunner().invoke(app, ["linearize", str(folder / "s.yaml"), "--case", "LQR", "--about", "upright"])
+    assert other.exit_code == 0, other.output
+    assert "about the upright at rest (--about upright)" in other.output.splitlines()[0]
+    assert "note: not the gain the case's run uses (its controller's about: turn" in other.output
+    smc = json.loads(CliRunner().invoke(app, ["linearize", str(folder / "s.yaml"), "--json"]).output)
+    assert (smc["about"], smc["about_from"]) == ("upright", "default")  # no about: of its own
 
 
 @pytest.mark.parametrize("args,message", [(["--case", "nope"], "no case 'nope'"),

@@ -472,8 +472,8 @@ def animate(
 def linearize(
     scenario: Annotated[Path, typer.Argument(help="Scenario YAML file.")],
     case: Annotated[str | None, typer.Option("--case", help="Case id; default: the first case.")] = None,
-    about: Annotated[str, typer.Option("--about", help="upright (at rest) or turn (the case's reference).")]
-    = "upright",
+    about: Annotated[str | None, typer.Option("--about", help="upright (at rest) or turn (the reference); "
+                                              "default: an LQR case's own about:, else upright.")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of text.")] = False,
     force: Force = False,
 ) -> None:
