@@ -119,3 +119,34 @@ def test_console_entry_point_subprocess(tmp_path: Path) -> None:
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert (out / "cli-demo" / "summary.json").exists()
+
+
+SWEEP = """\
+name: a-sweep
+base: demo.yaml
+case: MM
+grid:
+  initial_state.gamma: [0.5, 1.0]
+success: {metric: energy_max_rel_drift, below: 1.0}
+"""
+
+
+@pytest.mark.parametrize("command", [["run"], ["linearize"], ["animate", "--out", "{tmp}/a.gif"],
+                                     ["export", "mjcf"], ["reproduce-paper"]])
+def test_a_sweep_file_where_a_scenario_is_expected_is_one_line(tmp_path: Path, command: list[str]) -> None:
+    """Not a line for each of its keys (base: unknown key, ..., cases: missing): one line saying
+    what the file is and which command runs it."""
+    write(tmp_path)
+    folder = tmp_path / "papers"
+    folder.mkdir()
+    spec = folder / "paper-sweep.yaml"  # also what reproduce-paper globs
+    spec.write_text(SWEEP)
+    args = [a.replace("{tmp}", str(tmp_path)) for a in command]
+    args += ["--scenarios", str(folder)] if command == ["reproduce-paper"] else [str(spec)]
+    if command[0] in ("run", "reproduce-paper"):
+        args += ["--out", str(tmp_path / "out")]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 2, res.output
+    assert res.output.splitlines() == [f"error: {spec}:2: this is a sweep file (base: with grid: or random:, "
+                                       "no cases:), not a scenario: run it with twbr sweep"]
+    assert not (tmp_path / "out").exists() and not (tmp_path / "a.gif").exists()

@@ -227,6 +227,18 @@ def test_missing_file_and_folder(tmp_path: Path) -> None:
         load_scenario(tmp_path)
 
 
+def test_a_sweep_file_is_named_as_one(tmp_path: Path) -> None:
+    path = tmp_path / "sweep.yaml"
+    path.write_text("name: s\nbase: base.yaml\ncase: MM\nrandom: {samples: 4, seed: 1}\nsuccess: balanced\n")
+    with pytest.raises(InputError) as info:
+        load_scenario(path)
+    assert info.value.problems == [f"{path}:2: this is a sweep file (base: with grid: or random:, no cases:), "
+                                   "not a scenario: run it with twbr sweep"]
+    with pytest.raises(InputError) as info:  # a scenario with a stray base: is still checked key by key
+        parse_scenario(VALID + "base: x.yaml\n", "s.yaml")
+    assert info.value.problems[0].startswith("s.yaml:") and "base: unknown key" in info.value.problems[0]
+
+
 def test_file_problems_carry_the_path(tmp_path: Path) -> None:
     path = tmp_path / "bad.yaml"
     path.write_text(VALID.replace("  h: 0.2", "  h: 0"))

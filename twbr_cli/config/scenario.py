@@ -168,6 +168,20 @@ def _parse_case(node: Node, problems: Problems, ctx: CaseContext) -> Case | None
     return kind.parse(mapping, node, problems, common, ctx)
 
 
+def sweep_marker(root: Node) -> Node | None:
+    """The ``base:`` node of a file that is a sweep file (a top-level ``base:`` and ``grid:`` or
+    ``random:``, and no ``cases:``), else None.
+
+    A sweep file given where a scenario is expected (``twbr run``, ``linearize``, ``animate``,
+    ``export mjcf``, a ``reproduce-paper`` folder, :func:`load_scenario`) is told so in one line
+    instead of a line for each of its keys (``base: unknown key``, ..., ``cases: missing``),
+    which would send the user to fix a file that is right."""
+    top = root.value if isinstance(root.value, dict) else {}
+    if "base" in top and ("grid" in top or "random" in top) and "cases" not in top:
+        return top["base"]
+    return None
+
+
 def parse_scenario(text: str, source: str = "<scenario>", force: bool | None = None) -> Scenario:
     """Validate scenario text; raise :class:`InputError` listing every problem.
 
@@ -186,6 +200,11 @@ def parse_scenario(text: str, source: str = "<scenario>", force: bool | None = N
             return parse_scenario(text, source)
     root = compose(text, source)
     problems = Problems(source)
+    marker = sweep_marker(root)
+    if marker is not None:
+        problems.add(marker, "", "this is a sweep file (base: with grid: or random:, no cases:), not a "
+                     "scenario: run it with twbr sweep")
+        problems.raise_if_any()
     top = read_mapping(root, problems, _TOP_KEYS + tuple(_SECTIONS), _TOP_REQUIRED)
     if top is None:
         problems.raise_if_any()
