@@ -260,6 +260,16 @@ def test_a_folder_as_the_sweep_file_is_one_line(folder: Path) -> None:
         config_sweep.load_sweep(folder / "missing.yaml")
 
 
+def test_a_scenario_as_the_sweep_file_is_one_line(folder: Path) -> None:
+    result = CliRunner().invoke(app, ["sweep", str(folder / "base.yaml"), "--out", str(folder / "out")])
+    assert result.exit_code == 2
+    line = BASE.splitlines().index("cases:") + 1
+    assert result.output.splitlines() == [f"error: {folder / 'base.yaml'}:{line}: this is a scenario file "
+                                          "(cases:, no base:, grid: or random:), not a sweep file: run it "
+                                          "with twbr run"]
+    assert not (folder / "out").exists()
+
+
 def test_cli_runs_a_sweep(folder: Path) -> None:
     spec = write(folder, "grid.yaml", GRID)
     result = CliRunner().invoke(app, ["sweep", str(spec), "--out", str(folder / "out"), "--workers", "1"])

@@ -182,6 +182,16 @@ def sweep_marker(root: Node) -> Node | None:
     return None
 
 
+def scenario_marker(root: Node) -> Node | None:
+    """The ``cases:`` node of a file that is a scenario (a top-level ``cases:`` and none of a
+    sweep's ``base:``, ``grid:``, ``random:``), else None: :func:`sweep_marker`'s converse, for
+    ``twbr sweep`` given a scenario."""
+    top = root.value if isinstance(root.value, dict) else {}
+    if "cases" in top and not {"base", "grid", "random"} & set(top):
+        return top["cases"]
+    return None
+
+
 def parse_scenario(text: str, source: str = "<scenario>", force: bool | None = None) -> Scenario:
     """Validate scenario text; raise :class:`InputError` listing every problem.
 

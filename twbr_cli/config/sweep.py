@@ -86,7 +86,7 @@ from ..sim import batch
 from ..sim.settings import IntegrationSettings
 from .bounds import check_sweep, check_sweep_steps, sweep_steps_of
 from .sampling import DISTRIBUTION_TABLE, LOG_KEYS_TABLE, RANGE_KEYS_TABLE, _draw, _parse_dist, _parse_values
-from .scenario import load_scenario
+from .scenario import load_scenario, scenario_marker
 from .sweep_report import (
     REPORT_TABLE,
     REPORT_TABLES,
@@ -272,6 +272,11 @@ def parse_sweep(text: str, source: str, folder: Path) -> SweepSpec:
     problem, one ``FILE:LINE: key.path: message`` line each."""
     root = compose(text, source)
     problems = Problems(source)
+    marker = scenario_marker(root)
+    if marker is not None:  # one line, not one for each of its keys (params: unknown key, ...)
+        problems.add(marker, "", "this is a scenario file (cases:, no base:, grid: or random:), not a "
+                     "sweep file: run it with twbr run")
+        problems.raise_if_any()
     top = read_mapping(root, problems, TOP_KEYS, required_names(TOP_TABLE))
     if top is None:
         problems.raise_if_any()
