@@ -109,6 +109,33 @@ def test_animate_bad_input_exits_2_and_writes_nothing(tmp_path, args, message):
     assert list(tmp_path.iterdir()) == []
 
 
+FAILING = """\
+name: failing
+params: {base: eq14}
+initial_state: {x: 0, y: 0, theta: 0, gamma: 0.1, u: 0, theta_dot: 0, gamma_dot: 0}
+integration: {t_end: 0.4, sample_dt: 0.01}
+cases:
+  - id: BOOM
+    model: modified
+    tau: {tau1: {step: {at: 0.2, before: 0, after: 1.0e200}}, tau2: 0}
+  - {id: OK, model: modified}
+"""
+
+
+def test_animate_names_a_failed_case_and_exits_3_as_run_does(tmp_path):
+    """A case whose simulation fails stands still in the animation from its failure on: the
+    command says which case and when, on a line as twbr run's, and exits 3; the file is written."""
+    (tmp_path / "f.yaml").write_text(FAILING)
+    out = tmp_path / "f.gif"
+    r = CliRunner().invoke(app, ["animate", str(tmp_path / "f.yaml"), "--out", str(out)])
+    assert r.exit_code == 3, r.output
+    lines = r.stdout.splitlines()
+    assert re.match(r"FAIL  BOOM +simulation failed at t = 0\.2 s: ", lines[0]), r.output
+    assert lines[1:] == [f"animation: {out}"]
+    with Image.open(out) as im:
+        assert im.n_frames > 1 and im.size[0] == 2 * 260  # both cases drawn
+
+
 def test_animate_mp4_without_ffmpeg_is_one_clear_line(tmp_path, monkeypatch):
     monkeypatch.setenv("PATH", str(tmp_path))  # no ffmpeg here
     r = CliRunner().invoke(app, ["animate", str(ROOT / "scenarios" / "paper-open-loop.yaml"),

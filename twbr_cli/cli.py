@@ -456,16 +456,25 @@ def animate(
     ] = None,
     force: Force = False,
 ) -> None:
-    """Run a scenario and write its robot animation (top and side views, one clock) to a file."""
+    """Run a scenario and write its robot animation (top and side views, one clock) to a file.
+
+    Exit codes: 0 written; 2 bad input (nothing written); 3 a case's simulation failed (named, the
+    animation written all the same)."""
     from .run.animate import animate_scenario
 
     _kept("no animation file was put in place")
+    failed: list[Any] = []
     try:
         with forced(force):
-            path = animate_scenario(scenario, case, out)
+            path = animate_scenario(scenario, case, out,
+                                    on_case=lambda r: failed.append(r) if r.failure is not None else None)
     except TwbrError as err:
         raise _fail(err) from None
+    for result in failed:  # as twbr run says it: FAIL, the case, simulation failed at t = ...
+        typer.echo("\n".join(describe_case(result, colour_enabled())))
     typer.echo(f"animation: {path}")
+    if failed:
+        raise typer.Exit(EXIT_SIMULATION_FAILED)
 
 
 @app.command()

@@ -5,6 +5,10 @@ GIF through Pillow; MP4 through ``ffmpeg`` when it is on ``PATH`` (else a one-li
 top and side views, every case side by side on one clock, played in real time (at most
 :data:`twbr_cli.report.player.FPS` frames a second and :data:`twbr_cli.report.player.MAX_FRAMES`
 in all). The file is written to a temporary sibling and moved into place.
+
+A case whose simulation fails is drawn up to its failure and stands still after it; the
+animation is written all the same, and ``on_case`` hands each case's result to the caller
+(the CLI names a failed case with its time and exits 3, as ``twbr run`` does).
 """
 
 from __future__ import annotations
@@ -12,12 +16,13 @@ from __future__ import annotations
 import dataclasses
 import shutil
 import subprocess
+from collections.abc import Callable
 from pathlib import Path
 
 from ..analysis.crosscheck import MUJOCO_KIND
 from ..config.scenario import load_scenario
 from ..errors import InputError, Interrupted, TwbrError
-from ..records import Scenario
+from ..records import CaseResult, Scenario
 from ..report.crosscheck import player_styles
 from ..report.player import animation_data, case_styles, frames
 from .files import atomic_write, check_output_file
@@ -27,8 +32,11 @@ FORMATS = (".gif", ".mp4")
 
 
 def animate_scenario(path: Path | str, case_id: str | None = None, out: Path | str | None = None,
-                     size: int = 260) -> Path:
-    """Run ``path``'s cases (or only ``case_id``) and write the animation; return the file."""
+                     size: int = 260, on_case: Callable[[CaseResult], None] | None = None) -> Path:
+    """Run ``path``'s cases (or only ``case_id``) and write the animation; return the file.
+
+    ``on_case(result)`` is called with each case's result as it finishes (a failed simulation
+    is a result with ``failure`` set, not an exception: module docstring)."""
     scenario = load_scenario(path)
     if case_id is not None:
         ids = [c.id for c in scenario.cases]
@@ -45,15 +53,16 @@ def animate_scenario(path: Path | str, case_id: str | None = None, out: Path | s
         raise InputError("--out: an .mp4 needs ffmpeg on PATH, and there is none; write a .gif instead")
     check_output_file(out)  # a regular file or nothing; in a folder that exists
     try:
-        _animate(scenario, out, suffix, ffmpeg, size)
+        _animate(scenario, out, suffix, ffmpeg, size, on_case)
     except KeyboardInterrupt:
         raise Interrupted(f"interrupted: {out} left as it was") from None
     return out
 
 
-def _animate(scenario: Scenario, out: Path, suffix: str, ffmpeg: str | None, size: int) -> None:
+def _animate(scenario: Scenario, out: Path, suffix: str, ffmpeg: str | None, size: int,
+             on_case: Callable[[CaseResult], None] | None) -> None:
     def write(tmp: Path) -> None:  # the temporary file exists first: a folder that cannot be
-        result = run_scenario(scenario)  # written is said before the cases run
+        result = run_scenario(scenario, on_case=on_case)  # written is said before the cases run
         mujoco = any(c.case.kind == MUJOCO_KIND for c in result.cases)  # named as the study page does
         data = animation_data(result.cases, player_styles(result) if mujoco else case_styles(result.cases))
         images = frames(data, size=size)
