@@ -10,8 +10,13 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
+from twbr_cli import load_scenario
 from twbr_cli.cli import app
+from twbr_cli.errors import InputError
 from twbr_cli.kinds.base import CSV_COLUMNS
+from twbr_cli.run.animate import animate_scenario
+from twbr_cli.run.export import export_mjcf
+from twbr_cli.run.paper import reproduce_paper
 from twbr_cli.sim.wheels import WHEEL_COLUMNS
 
 SCENARIO = """\
@@ -150,3 +155,45 @@ def test_a_sweep_file_where_a_scenario_is_expected_is_one_line(tmp_path: Path, c
     assert res.output.splitlines() == [f"error: {spec}:2: this is a sweep file (base: with grid: or random:, "
                                        "no cases:), not a scenario: run it with twbr sweep"]
     assert not (tmp_path / "out").exists() and not (tmp_path / "a.gif").exists()
+
+
+def test_reproduce_paper_says_what_is_wrong_with_its_scenarios_folder(tmp_path: Path) -> None:
+    """A missing folder, a file and a folder without paper-*.yaml: three messages, not one."""
+    (tmp_path / "afile").write_text("x")
+    (tmp_path / "empty").mkdir()
+    for given, why in (("missing", "no such folder"), ("afile", "not a folder"),
+                       ("empty", "no paper-*.yaml scenario files")):
+        res = CliRunner().invoke(app, ["reproduce-paper", "--scenarios", str(tmp_path / given),
+                                       "--out", str(tmp_path / "out")])
+        assert res.exit_code == 2, res.output
+        assert res.output.splitlines() == [f"error: --scenarios: {tmp_path / given}: {why}"]
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("args", [["run", ""], ["run", "{demo}", "--out", ""], ["linearize", ""],
+                                  ["animate", "{demo}", "--out", ""], ["export", "mjcf", "{demo}", "-o", ""],
+                                  ["reproduce-paper", "--scenarios", ""], ["sweep", ""],
+                                  ["scenarios", "copy", "paper-open-loop", ""]])
+def test_an_empty_path_is_named_as_empty(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                         args: list[str]) -> None:
+    """'' (an unset "$DIR") is a usage error saying so, never '.', the folder Path('') makes of it
+    (".: exists and is a folder", ".: is a folder", or a report written into the current folder)."""
+    monkeypatch.chdir(tmp_path)
+    demo = str(write(tmp_path))
+    before = snapshot(tmp_path)
+    res = CliRunner().invoke(app, [demo if a == "{demo}" else a for a in args])
+    assert res.exit_code == 2, res.output
+    assert "'' is an empty path" in res.output and ".:" not in res.output
+    assert snapshot(tmp_path) == before
+
+
+def test_an_empty_path_given_to_the_library_is_named_as_empty(tmp_path: Path) -> None:
+    demo = write(tmp_path)
+    for call, line in ((lambda: load_scenario(""), "'': an empty path, not a scenario file"),
+                       (lambda: export_mjcf(demo, None, ""), "--output: '': an empty path, not a file name"),
+                       (lambda: animate_scenario(demo, None, ""), "--out: '': an empty path, not a file name"),
+                       (lambda: reproduce_paper("", tmp_path / "out"), "--scenarios: '': an empty path, not a folder")):
+        with pytest.raises(InputError) as info:
+            call()
+        assert info.value.problems == [line]
+    assert not (tmp_path / "out").exists()

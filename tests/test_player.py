@@ -100,6 +100,7 @@ def test_animate_writes_a_gif_of_one_case(tmp_path):
 @pytest.mark.parametrize(("args", "message"), [
     (["--case", "nope"], "--case: no case 'nope'"),
     (["--out", "x.png"], "written as .gif or .mp4"),
+    (["--out", "."], "--out: .: exists and is a folder"),  # named as given, not by its empty .name
 ])
 def test_animate_bad_input_exits_2_and_writes_nothing(tmp_path, args, message):
     args = [a if a != "x.png" else str(tmp_path / "x.png") for a in args]

@@ -262,6 +262,14 @@ class Console:
         self.result(describe_verdict(result))
 
 
+def _path(value: Path | str) -> Path:
+    """A path argument: an empty one (``--out ''``, an unset ``"$DIR"``) is a usage error saying so, not
+    ``Path("")``, which is ``.``: the current folder, and a name the user never gave."""
+    if isinstance(value, str) and not value:
+        raise typer.BadParameter("'' is an empty path")
+    return Path(value)
+
+
 Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors; the exit code tells.")]
 Force = Annotated[bool, typer.Option("--force", help="Go past the soft limits on what a file may ask for "
                                      "(samples, steps, file size; the hard ones stay).")]
@@ -270,10 +278,9 @@ AsJson = Annotated[bool, typer.Option("--json", help="Print the summary as JSON 
 
 @app.command()
 def run(
-    scenario: Annotated[Path, typer.Argument(help="Scenario YAML file (one study).")],
-    out: Annotated[Path, typer.Option("--out", help="Folder that receives <scenario name>/.")] = Path(
-        "reports"
-    ),
+    scenario: Annotated[Path, typer.Argument(help="Scenario YAML file (one study).", parser=_path)],
+    out: Annotated[Path, typer.Option("--out", help="Folder that receives <scenario name>/.",
+                                      parser=_path)] = Path("reports"),
     quiet: Quiet = False,
     as_json: AsJson = False,
     force: Force = False,
@@ -315,12 +322,12 @@ app.add_typer(export_app, name="export")
 
 @export_app.command("mjcf")
 def export_mjcf(
-    scenario: Annotated[Path, typer.Argument(help="Scenario YAML file.")],
+    scenario: Annotated[Path, typer.Argument(help="Scenario YAML file.", parser=_path)],
     case: Annotated[str | None, typer.Option("--case", help="Case id (default: the first MuJoCo case, "
                                              "else the first case).")] = None,
     output: Annotated[Path | None, typer.Option(
         "-o", "--output", "--out", help="MJCF file to write (default: standard output; --out as the other "
-                                        "commands).")] = None,
+                                        "commands).", parser=_path)] = None,
     quiet: Quiet = False,
     force: Force = False,
 ) -> None:
@@ -344,13 +351,10 @@ def export_mjcf(
 
 @app.command("reproduce-paper")
 def reproduce_paper(
-    scenarios: Annotated[
-        Path | None,
-        typer.Option("--scenarios", help="Folder holding paper-*.yaml; default: the scenarios twbr ships."),
-    ] = None,
-    out: Annotated[Path, typer.Option("--out", help="Folder for the reports and index.html.")] = Path(
-        "reports"
-    ),
+    scenarios: Annotated[Path | None, typer.Option("--scenarios", parser=_path, help="Folder holding "
+                         "paper-*.yaml; default: the scenarios twbr ships.")] = None,
+    out: Annotated[Path, typer.Option("--out", help="Folder for the reports and index.html.",
+                                      parser=_path)] = Path("reports"),
     quiet: Quiet = False,
     as_json: AsJson = False,
     force: Force = False,
@@ -446,14 +450,12 @@ def derive(
 
 @app.command()
 def animate(
-    scenario: Annotated[Path, typer.Argument(help="Scenario YAML file (one study).")],
+    scenario: Annotated[Path, typer.Argument(help="Scenario YAML file (one study).", parser=_path)],
     case: Annotated[
         str | None, typer.Option("--case", help="Only this case (its id); default: every case.")
     ] = None,
-    out: Annotated[
-        Path | None,
-        typer.Option("--out", help="FILE.gif or FILE.mp4 (MP4 needs ffmpeg); default <name>.gif."),
-    ] = None,
+    out: Annotated[Path | None, typer.Option("--out", parser=_path, help="FILE.gif or FILE.mp4 (MP4 needs "
+                                             "ffmpeg); default <name>.gif.")] = None,
     force: Force = False,
 ) -> None:
     """Run a scenario and write its robot animation (top and side views, one clock) to a file.
@@ -479,7 +481,7 @@ def animate(
 
 @app.command()
 def linearize(
-    scenario: Annotated[Path, typer.Argument(help="Scenario YAML file.")],
+    scenario: Annotated[Path, typer.Argument(help="Scenario YAML file.", parser=_path)],
     case: Annotated[str | None, typer.Option("--case", help="Case id; default: the first case.")] = None,
     about: Annotated[str | None, typer.Option("--about", help="upright (at rest) or turn (the reference); "
                                               "default: an LQR case's own about:, else upright.")] = None,
@@ -505,8 +507,9 @@ def linearize(
 
 @app.command()
 def sweep(
-    spec: Annotated[Path, typer.Argument(help="Sweep YAML file.")],
-    out: Annotated[Path, typer.Option("--out", help="Folder that receives <sweep name>/.")] = Path("reports"),
+    spec: Annotated[Path, typer.Argument(help="Sweep YAML file.", parser=_path)],
+    out: Annotated[Path, typer.Option("--out", help="Folder that receives <sweep name>/.",
+                                      parser=_path)] = Path("reports"),
     scheduler: Annotated[
         # "\\[": rich reads "[dask]" as markup and drops it (the help said "pip install 'twbr'")
         str | None, typer.Option("--scheduler", help="Dask scheduler address (needs pip install "
@@ -582,7 +585,8 @@ def scenarios_list(ctx: typer.Context, as_json: AsJson = False) -> None:
 @scenarios_app.command("copy")
 def scenarios_copy(
     name: Annotated[str, typer.Argument(help="A name `twbr scenarios` lists (or its file name).")],
-    folder: Annotated[Path, typer.Argument(help="Where to write it (created if missing).")] = Path("."),
+    folder: Annotated[Path, typer.Argument(help="Where to write it (created if missing).",
+                                           parser=_path)] = Path("."),
     force: Annotated[bool, typer.Option("--force", help="Overwrite files that exist.")] = False,
     quiet: Quiet = False,
 ) -> None:

@@ -44,14 +44,16 @@ def animate_scenario(path: Path | str, case_id: str | None = None, out: Path | s
             raise InputError(f"--case: no case {case_id!r} in the scenario (cases: {', '.join(ids)})",
                              str(path))
         scenario = dataclasses.replace(scenario, cases=tuple(c for c in scenario.cases if c.id == case_id))
-    out = Path(out) if out is not None else Path(f"{scenario.name}{'-' + case_id if case_id else ''}.gif")
+    if out is None:
+        out = f"{scenario.name}{'-' + case_id if case_id else ''}.gif"
+    check_output_file(out)  # a regular file or nothing (not a folder: --out .), in a folder that exists
+    out = Path(out)
     suffix = out.suffix.lower()
-    if suffix not in FORMATS:
-        raise InputError(f"--out: {out.name}: the animation is written as .gif or .mp4")
+    if suffix not in FORMATS:  # named whole: a folder-like name (x/..) has no .name to show
+        raise InputError(f"--out: {out}: the animation is written as .gif or .mp4")
     ffmpeg = shutil.which("ffmpeg")
     if suffix == ".mp4" and ffmpeg is None:
         raise InputError("--out: an .mp4 needs ffmpeg on PATH, and there is none; write a .gif instead")
-    check_output_file(out)  # a regular file or nothing; in a folder that exists
     try:
         _animate(scenario, out, suffix, ffmpeg, size, on_case)
     except KeyboardInterrupt:

@@ -199,7 +199,10 @@ def check_replaceable(final: Path | str, option: str = "--out") -> None:
 def check_output_file(path: Path | str, option: str = "--out") -> None:
     """An output file the user named: absent or a regular file (replaced, as ``-o`` does);
     a folder, a symlink (never written through) or a device is an :class:`InputError`, as is
-    a folder to write it in that is missing or not a folder."""
+    a folder to write it in that is missing or not a folder. An empty path is named as empty
+    (``Path("")`` would be ``.``, "exists and is a folder")."""
+    if isinstance(path, str) and not path:
+        raise InputError(f"{option}: '': an empty path, not a file name")
     path = Path(path)
     st = _lstat(path)
     if st is not None and not stat.S_ISREG(st.st_mode):

@@ -48,10 +48,15 @@ def reproduce_paper(scenarios_dir: Path | str, out: Path | str = "reports",
     starts and ends (:func:`run_scenario_file`), and ``say`` each other line of progress (the
     CLI prints them).
     """
+    if isinstance(scenarios_dir, str) and not scenarios_dir:
+        raise InputError("--scenarios: '': an empty path, not a folder")
     scenarios_dir, out = Path(scenarios_dir), Path(out)
+    if not scenarios_dir.is_dir():  # glob finds nothing in either: say which it is
+        raise InputError(f"--scenarios: {scenarios_dir}: "
+                         f"{'not a folder' if scenarios_dir.exists() else 'no such folder'}")
     files = sorted(scenarios_dir.glob("paper-*.yaml"), key=lambda f: f.stem)
     if not files:
-        raise InputError(f"{scenarios_dir}: no paper-*.yaml scenario files")
+        raise InputError(f"--scenarios: {scenarios_dir}: no paper-*.yaml scenario files")
     say = say if say is not None else (lambda line: None)
     for name, needs in BEYOND.items():
         if (scenarios_dir / name).is_file():

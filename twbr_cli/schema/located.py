@@ -400,7 +400,10 @@ def read_file(path: Path | str, what: str = "scenario file") -> str:
     """The text of an input file; a missing file, a folder, a FIFO or a device, a file past the
     ``file_bytes`` limit or bytes that are not UTF-8 is one line (nothing is read from a file
     that is not regular: ``os.stat`` first, then an ``O_NONBLOCK`` open checked again by
-    ``fstat``, so a FIFO swapped in cannot block)."""
+    ``fstat``, so a FIFO swapped in cannot block). An empty path is named as empty (``Path("")``
+    would be ``.``, a folder the caller never named)."""
+    if isinstance(path, str) and not path:
+        raise InputError(f"'': an empty path, not a {what}")
     path = Path(path)
     try:
         st = os.stat(path)
