@@ -561,6 +561,9 @@ def test_cli_derive_formats_mark_the_modified_term(fmt: str, marker: str) -> Non
     assert "I_1w" in result.output or "I_{1w}" in result.output
     cm = runner.invoke(app, ["derive", "--format", fmt, "--model", "CM"])
     assert cm.exit_code == 0 and marker not in cm.output
+    # and nothing says a term is marked: CM has none (its note says so instead)
+    assert not re.search(r"is boxed|marks the modified term", cm.output), cm.output
+    assert "The conventional model has no modified term" in cm.output
 
 
 def test_rendered_terms_are_the_derived_equations() -> None:

@@ -98,11 +98,16 @@ def render_equations(fmt: str = "text", model: str = "modified") -> str:
 
     note_i1w = ("with a general wheel spin inertia I_1w; eq. (14) as printed is the case "
                 "I_1w = m_w r_w^2/2 (then m_ch + 2 m_w + 2 I_1w/r_w^2 = m_ch + 3 m_w)")
+    # Said from the terms themselves, so that it holds for either model: CM has nothing to mark.
+    marked = any(m for eq in eqs for _, m in eq["lhs"])
+    absent = ("The conventional model has no modified term: MM's m_ch h sin(gamma) thetadot u is "
+              "absent (twbr derive --model MM marks it).")
     lines: list[str] = []
     if fmt == "text":
         lines.append(f"Equations of motion ({_model_key(model)} model), derived by Kane = Lagrange,")
         lines.append(note_i1w + ".")
-        lines.append("[[ ... ]] marks the modified term m_ch h sin(gamma) thetadot u (absent in CM).")
+        lines.append("[[ ... ]] marks the modified term m_ch h sin(gamma) thetadot u (absent in CM)."
+                     if marked else absent)
         lines.append("")
         for name, eq in zip(names, eqs):
             lhs = " + ".join(f"[[ {txt(t)} ]]" if m else f"({txt(t)})" for t, m in eq["lhs"])
@@ -114,7 +119,7 @@ def render_equations(fmt: str = "text", model: str = "modified") -> str:
         lines.append(f"## Equations of motion ({_model_key(model)} model)")
         lines.append("")
         lines.append(f"Derived by Kane's and Lagrange's methods (identical), {note_i1w}. "
-                     "The **modified term** is boxed.")
+                     + ("The **modified term** is boxed." if marked else absent))
         lines.append("")
         for name, eq in zip(names, eqs):
             lhs = join([rf"\boxed{{{tex(t)}}}" if m else tex(t) for t, m in eq["lhs"]])
@@ -124,7 +129,7 @@ def render_equations(fmt: str = "text", model: str = "modified") -> str:
             lines.append("")
     else:
         lines.append(f"% Equations of motion ({_model_key(model)} model), Kane = Lagrange; {note_i1w}.")
-        lines.append(r"% \underbrace marks the modified term.")
+        lines.append(r"% \underbrace marks the modified term." if marked else f"% {absent}")
         lines.append(r"\begin{align}")
         rows = []
         for eq in eqs:
