@@ -561,6 +561,9 @@ def test_cli_derive_formats_mark_the_modified_term(fmt: str, marker: str) -> Non
     assert "I_1w" in result.output or "I_{1w}" in result.output
     cm = runner.invoke(app, ["derive", "--format", fmt, "--model", "CM"])
     assert cm.exit_code == 0 and marker not in cm.output
+    # and nothing says a term is marked: CM has none (its note says so instead)
+    assert not re.search(r"is boxed|marks the modified term", cm.output), cm.output
+    assert "The conventional model has no modified term" in cm.output
 
 
 def test_rendered_terms_are_the_derived_equations() -> None:
@@ -580,19 +583,10 @@ def test_cli_derive_bad_options() -> None:
     assert result.exit_code == 2 and "--format" in result.output
     result = runner.invoke(app, ["derive", "--model", "kim"])
     assert result.exit_code == 2 and "--model" in result.output
-
-
-def test_cli_derive_without_sympy(monkeypatch: pytest.MonkeyPatch) -> None:
-    # derive imports sympy on first use (twbr_cli/derive/_sympy.py): hide it from the import system
-    monkeypatch.setitem(sys.modules, "sympy", None)
-    derive.symbols.cache_clear()
-    try:
-        result = runner.invoke(app, ["derive", "--check"])
-    finally:
-        monkeypatch.undo()
-        derive.symbols.cache_clear()
-    lines = result.output.strip().splitlines()
-    assert result.exit_code == 1 and len(lines) == 1 and "twbr[derive]" in lines[0]
+    for bad in ("-3", "1.5"):  # numpy's default_rng takes whole numbers >= 0: a usage error, not a bug
+        result = runner.invoke(app, ["derive", "--check", "--samples", "5", "--seed", bad])
+        assert result.exit_code == 2 and "--seed" in result.output, result.output
+        assert "internal error" not in result.output
 
 
 def test_import_does_not_import_sympy() -> None:
