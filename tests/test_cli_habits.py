@@ -17,7 +17,8 @@ import typer
 from typer.testing import CliRunner
 
 from twbr_cli import __version__
-from twbr_cli.cli import app, colour_enabled, status_word
+from twbr_cli.cli import app
+from twbr_cli.cli.terminal import colour_enabled, status_word
 
 SCENARIO = """\
 name: habits

@@ -141,7 +141,7 @@ def test_imports_go_downward() -> None:
 def test_no_twbr_import_inside_a_function() -> None:
     late = [f"twbr_cli/{MODULES[a].relative_to(PACKAGE)}:{line}: {a} imports {b} inside a function"
             for a, b, line, is_late in IMPORTS
-            if is_late and a != "cli" and (a, b) not in LATE_IMPORTS and (a, b) not in LAZY_EXPORTS]
+            if is_late and a.split(".")[0] != "cli" and (a, b) not in LATE_IMPORTS and (a, b) not in LAZY_EXPORTS]
     assert not late, "\n".join(late)
 
 

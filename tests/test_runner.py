@@ -12,7 +12,7 @@ import pytest
 
 from twbr_cli import kinds
 from twbr_cli.analysis import paper as analysis_paper
-from twbr_cli.cli import describe_scenario
+from twbr_cli.cli.terminal import describe_scenario
 from twbr_cli.config.scenario import load_scenario, parse_scenario
 from twbr_cli.errors import InputError
 from twbr_cli.kinds import open_loop as kinds_open_loop

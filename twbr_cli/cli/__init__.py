@@ -29,8 +29,8 @@ from typing import Annotated, Any
 import typer
 from typer.core import TyperGroup
 
-from . import __version__
-from .errors import (
+from .. import __version__
+from ..errors import (
     EXIT_BROKEN_PIPE,
     EXIT_CHECK_FAILED,
     EXIT_INTERNAL,
@@ -39,8 +39,9 @@ from .errors import (
     EXIT_SIMULATION_FAILED,
     TwbrError,
 )
-from .process import deferred_interrupts, exit_promptly, silence_stdout
-from .schema.limits import forced
+from ..process import deferred_interrupts, exit_promptly, silence_stdout
+from ..schema.limits import forced
+from .terminal import Console, SweepBar, colour_enabled, describe_case, describe_sweep
 
 #: What an interrupted command kept, said on Ctrl-C (each command sets it before it starts work).
 _KEPT: list[str] = []
@@ -205,63 +206,6 @@ def _root(
     """twbr: modified vs conventional dynamics of two-wheeled self-balancing robots."""
 
 
-def colour_enabled(stream: Any = None) -> bool:
-    """Colour PASS/FAIL only on a terminal, and never when ``NO_COLOR`` is set and not empty."""
-    stream = sys.stdout if stream is None else stream
-    if os.environ.get("NO_COLOR", ""):
-        return False
-    isatty = getattr(stream, "isatty", None)
-    return bool(isatty and isatty())
-
-
-def status_word(passed: bool, colour: bool) -> str:
-    """``PASS`` (green) or ``FAIL`` (red); plain when ``colour`` is False."""
-    word = "PASS" if passed else "FAIL"
-    return typer.style(word, fg="green" if passed else "red", bold=True) if colour else word
-
-
-class Console:
-    """Where each kind of line goes, per the command's ``--quiet`` / ``--json``.
-
-    Results (PASS/FAIL lines, where the report went) go to stdout unless ``--quiet`` or
-    ``--json`` (which moves a case's PASS/FAIL line to stderr); progress (a case starting) goes
-    to stderr unless ``--quiet``.
-    """
-
-    def __init__(self, quiet: bool = False, as_json: bool = False) -> None:
-        self.quiet, self.as_json = quiet, as_json
-        self.colour = colour_enabled() and not as_json
-
-    def result(self, line: str) -> None:
-        if not (self.quiet or self.as_json):
-            typer.echo(line)
-
-    def progress(self, line: str) -> None:
-        if not self.quiet:
-            typer.echo(line, err=True)
-
-    def json_text(self, text: str) -> None:
-        if self.as_json:
-            typer.echo(text.rstrip("\n"))
-
-    # ---- callbacks of the run layer
-
-    def case_started(self, case: Any, index: int, total: int) -> None:
-        plant = "MuJoCo plant" if case.kind == "mujoco" else case.model.value  # a MuJoCo case's model is MM
-        self.progress(f"[{index + 1}/{total}] {case.id}: running ({case.kind.replace('_', ' ')}, "
-                      f"{plant}, t_end {case.settings.t_end:g} s)")
-
-    def case_finished(self, result: Any) -> None:
-        for line in describe_case(result, self.colour):
-            if self.as_json:  # stdout is the summary's: the case's end is progress on stderr
-                self.progress(line)
-            else:
-                self.result(line)
-
-    def study_finished(self, result: Any) -> None:
-        self.result(describe_verdict(result))
-
-
 def _path(value: Path | str) -> Path:
     """A path argument: an empty one (``--out ''``, an unset ``"$DIR"``) is a usage error saying so, not
     ``Path("")``, which is ``.``: the current folder, and a name the user never gave."""
@@ -291,14 +235,14 @@ def run(
     written); 3 a case's simulation failed (the other cases and the report are written);
     130 interrupted (Ctrl-C, SIGTERM, SIGHUP: the previous report is kept).
     """
-    from .run.engine import case_engine
+    from ..run.engine import case_engine
 
     console = Console(quiet, as_json)
     _kept(f"no new report was put in place; what {out} held before is as it was")
     try:
         with case_engine():  # forked first: it loads numba while this process imports the rest
-            from .report.pool import figure_pool
-            from .run.scenario import run_scenario_file
+            from ..report.pool import figure_pool
+            from ..run.scenario import run_scenario_file
 
             with forced(force), figure_pool():  # the report's figures drawn on worker processes
                 result = run_scenario_file(scenario, out, on_case=console.case_finished,
@@ -335,7 +279,7 @@ def export_mjcf(
 
     Exit codes: 0 written; 2 bad input (nothing written).
     """
-    from .run.export import export_mjcf as _export
+    from ..run.export import export_mjcf as _export
 
     _kept("nothing was written")
     try:
@@ -363,8 +307,8 @@ def reproduce_paper(
 
     Exit codes as for run: 0 all passed, 1 a check failed, 2 bad input, 3 a simulation failed.
     """
-    from .config.shipped import shipped_dir
-    from .run.engine import case_engine
+    from ..config.shipped import shipped_dir
+    from ..run.engine import case_engine
 
     console = Console(quiet, as_json)
     folder = scenarios if scenarios is not None else shipped_dir()
@@ -378,8 +322,8 @@ def reproduce_paper(
           "(its previous report is as it was)")
     try:
         with case_engine():  # forked first: it loads numba while this process imports the rest
-            from .report.pool import figure_pool
-            from .run.paper import reproduce_paper as _reproduce
+            from ..report.pool import figure_pool
+            from ..run.paper import reproduce_paper as _reproduce
 
             with forced(force), figure_pool():  # one pool of figure workers for every page
                 ok = _reproduce(folder, out, on_study=on_study, say=console.result,
@@ -427,7 +371,7 @@ def derive(
     ] = DeriveModel.modified,
 ) -> None:
     """Derive the equations of motion symbolically (Kane and Lagrange) and print or check them."""
-    from . import derive as _derive
+    from .. import derive as _derive
 
     try:
         if check:
@@ -462,7 +406,7 @@ def animate(
 
     Exit codes: 0 written; 2 bad input (nothing written); 3 a case's simulation failed (named, the
     animation written all the same)."""
-    from .run.animate import animate_scenario
+    from ..run.animate import animate_scenario
 
     _kept("no animation file was put in place")
     failed: list[Any] = []
@@ -495,8 +439,8 @@ def linearize(
     """
     import json
 
-    from .analysis.linearization import case_linearization, format_linearization, pick_case
-    from .config.scenario import load_scenario
+    from ..analysis.linearization import case_linearization, format_linearization, pick_case
+    from ..config.scenario import load_scenario
 
     try:
         d = case_linearization(pick_case(load_scenario(scenario, force=force), case), about)
@@ -532,8 +476,8 @@ def sweep(
     report is written all the same); 130 interrupted (Ctrl-C, SIGTERM, SIGHUP): the
     finished chunks are kept and the same command resumes from them.
     """
-    from .report.pool import figure_pool
-    from .run.sweep import run_sweep_file
+    from ..report.pool import figure_pool
+    from ..run.sweep import run_sweep_file
 
     console = Console(quiet, as_json)
     _kept(f"finished chunks are kept under {out} (a .<name>.partial folder); run the same command "
@@ -541,7 +485,7 @@ def sweep(
     try:
         with forced(force), figure_pool():  # the report's figures drawn on worker processes, stopped after
             result = run_sweep_file(spec, out, scheduler=scheduler, workers=workers,
-                                    progress=_SweepBar(quiet))
+                                    progress=SweepBar(quiet))
             _kept(f"the sweep's report {result.folder} is in place")
     except TwbrError as err:
         raise _fail(err) from None
@@ -566,7 +510,7 @@ def scenarios_list(ctx: typer.Context, as_json: AsJson = False) -> None:
         return
     import json
 
-    from .config.shipped import shipped_scenarios
+    from ..config.shipped import shipped_scenarios
 
     try:
         rows = shipped_scenarios()
@@ -591,7 +535,7 @@ def scenarios_copy(
     quiet: Quiet = False,
 ) -> None:
     """Write a shipped scenario (and the files it refers to) into FOLDER, to edit and run."""
-    from .config.shipped import copy_scenario
+    from ..config.shipped import copy_scenario
 
     try:
         written = copy_scenario(name, folder, force=force)
@@ -600,92 +544,6 @@ def scenarios_copy(
     if not quiet:
         for path in written:
             typer.echo(f"wrote {path}")
-
-
-def describe_case(result, colour: bool = False) -> list[str]:
-    """A case's terminal lines: PASS/FAIL and the kind's one-line account, then each failed check."""
-    from .kinds import kind_of
-
-    if result.failure is not None:
-        return [f"{status_word(False, colour)}  {result.case_id:<12} simulation failed at "
-                f"t = {result.failure['t']:.6g} s: {result.failure['message']}"]
-    lines = [f"{status_word(result.passed, colour)}  {kind_of(result.case).describe(result)}"]
-    lines.extend(f"      failed: {msg}" for ok, msg in result.checks if not ok)
-    return lines
-
-
-def describe_verdict(result) -> str:
-    """The study's last terminal line: its verdict and where the report is."""
-    where = result.out_dir / "index.html" if result.out_dir else "(not written)"
-    verdict = ("passed" if result.passed else
-               "a simulation FAILED" if result.simulation_failed else "FAILED")
-    return f"{result.scenario.name}: {verdict}; report: {where}"
-
-
-def describe_scenario(result, colour: bool = False) -> str:
-    """A few lines for the terminal: each case, its checks, and where the report is."""
-    lines = [line for c in result.cases for line in describe_case(c, colour)]
-    lines.append(describe_verdict(result))
-    return "\n".join(lines)
-
-
-def describe_sweep(result) -> str:
-    """One line for the terminal: samples, passes, failures, time and rate, where the report is."""
-    rate = ""
-    if result.rk4_steps and result.seconds:
-        rate = f", {result.rk4_steps / result.seconds / 1e6:.1f} M RK4 steps/s"
-    resumed = f" ({result.resumed_chunks} chunks resumed)" if result.resumed_chunks else ""
-    failed = f", {result.n_failed} failed to integrate" if result.n_failed else ""
-    return (f"{result.name}: {result.n_samples} samples, {result.n_passed} passed{failed}; "
-            f"{result.seconds:.1f} s{rate}{resumed} -> {result.folder / 'index.html'}")
-
-
-class _SweepBar:
-    """The sweep's progress bar (rich: cases done, rate, elapsed, ETA) and its warnings (a kept
-    chunk computed again) on stderr, fed by the runner; ``quiet``: neither. A bar a sweep, each
-    labelled with the name the runner starts it with (a ``compare:`` sweep run first has its own)."""
-
-    def __init__(self, quiet: bool = False) -> None:
-        self.quiet = quiet
-        self.bar: Any = None
-
-    def warn(self, message: str) -> None:
-        if not self.quiet:
-            typer.echo(f"warning: {message}", err=True)
-
-    def start(self, total: int, completed: int, name: str) -> None:
-        if self.quiet:
-            return
-        from rich.console import Console as RichConsole
-        from rich.progress import (
-            BarColumn,
-            MofNCompleteColumn,
-            Progress,
-            TaskProgressColumn,
-            TextColumn,
-            TimeElapsedColumn,
-            TimeRemainingColumn,
-        )
-
-        class _Rate(TextColumn):
-            def render(self, task):  # cases per second
-                speed = task.finished_speed or task.speed
-                return f"{speed:,.0f} cases/s" if speed else ""
-
-        self.bar = Progress(TextColumn(name), BarColumn(), MofNCompleteColumn(),
-                            TaskProgressColumn(), _Rate(""), TextColumn("elapsed"), TimeElapsedColumn(),
-                            TextColumn("eta"), TimeRemainingColumn(), transient=False,
-                            console=RichConsole(stderr=True))  # progress on stderr: stdout is results
-        self.bar.start()
-        self.task = self.bar.add_task(name, total=total, completed=completed)
-
-    def advance(self, n: int) -> None:
-        if self.bar is not None:
-            self.bar.advance(self.task, n)
-
-    def stop(self) -> None:
-        if self.bar is not None:
-            self.bar.stop()
 
 
 def _interrupt(signum: int, frame: Any) -> None:
