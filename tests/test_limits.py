@@ -180,6 +180,7 @@ def test_strict_json_nulls_with_reasons() -> None:
     json.loads(strict_json(value))  # allow_nan=False: raises if anything non-finite were left
 
 
+@pytest.mark.slow  # (a whole page with its figures: 2-4 s; CI runs it)
 def test_zero_reference_energy_says_so(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """A robot hanging at rest: E0 = 0; the relative drift is undefined, said in the summary and
     the check, with the absolute drift beside it; summary.json is strict JSON; the report's

@@ -135,6 +135,7 @@ def test_compare_captions_say_each_sweeps_own_t_end(folder: Path) -> None:
     assert "|gamma| &lt; 0.01 rad at t_end = 2 s." in theirs[1] and "t_end = 1 s" not in theirs[1]
 
 
+@pytest.mark.slow  # (a whole page with its figures: 2-4 s; CI runs it)
 @pytest.mark.parametrize("outcome_map", [False, True])
 def test_a_balanced_caption_points_to_the_outcome_map_only_when_the_page_has_one(
     folder: Path, outcome_map: bool

@@ -56,6 +56,7 @@ def _dangling(html: str) -> set[str]:
     return set(re.findall(r'href="#([^"]+)"', html)) - set(re.findall(r'id="([^"]+)"', html))
 
 
+@pytest.mark.slow  # (a whole page with its figures: 2-4 s; CI runs it)
 def test_user_study_page_has_none_of_the_papers_sections(tmp_path: Path) -> None:
     html = _page(tmp_path, USER)
     prose = _prose(html)
@@ -71,6 +72,7 @@ def test_user_study_page_has_none_of_the_papers_sections(tmp_path: Path) -> None
     assert 'id="fig5-zoom"' in html and "over the first 5 s</b>" in html  # 20 s: close-ups of its start
 
 
+@pytest.mark.slow  # (a whole page with its figures: 2-4 s; CI runs it)
 def test_a_page_of_one_model_draws_and_says_nothing_of_the_other(tmp_path: Path) -> None:
     """Fig. 5's panels h and k are the gamma portraits of MM and of CM; with MM cases only, k
     was an empty panel titled "CM" and the captions spoke of CM. Now h is every case's gamma
@@ -213,6 +215,7 @@ cases:
 """
 
 
+@pytest.mark.slow  # (a whole page with its figures: 2-4 s; CI runs it)
 def test_a_robot_hanging_at_rest_gets_a_true_page(tmp_path: Path) -> None:
     """E0 = 0 (the README's own example): the table showed inf, the captions 'drifts by inf of
     E0 ... the integration settings are too loose', Fig. 6 (b) was an empty panel, and the path
@@ -236,6 +239,7 @@ cases:
 """
 
 
+@pytest.mark.slow  # (a whole page with its figures: 2-4 s; CI runs it)
 def test_a_failed_simulation_is_said_as_one_not_as_a_failed_check(tmp_path: Path) -> None:
     """A case whose integration failed was headed 'Checks FAILED', badged 'check failed' beside
     'none declared', its energy caption blamed the tolerances, and its numbers (a normal force
@@ -261,6 +265,7 @@ cases:
 """
 
 
+@pytest.mark.slow  # (a whole page with its figures: 2-4 s; CI runs it)
 def test_a_cases_own_integration_settings_are_on_its_page(tmp_path: Path) -> None:
     """A case's integration: {rtol, t_end, method} was in no table, and the path caption said
     'over 0.4 s' of a case that ran 0.8 s."""
