@@ -195,3 +195,19 @@ def test_shipped_lqr_roa_sweep_is_on_sweep_roas_grid() -> None:
     a, b = spec.base, roa.base
     assert a.model == b.model and a.params == b.params and np.array_equal(a.x0, b.x0)
     assert (a.controller.rate_hz, a.controller.theta_dot_d) == (b.controller.rate_hz, b.controller.theta_dot_d)
+
+
+def test_the_compared_maps_cross_is_at_the_compared_sweeps_own_base_case(folder: Path, monkeypatch) -> None:
+    """The compared sweep's map drew its 'base case' cross at this sweep's base values: a twin on
+    a base scenario that starts elsewhere had its cross in the wrong place."""
+    from twbr_cli.report import sweep as report_sweep
+
+    (folder / "s2.yaml").write_text(SCENARIO.replace("gamma: 0.2", "gamma: 0.1"))
+    (folder / "smc.yaml").write_text(_sweep("roa-smc", "SMC").replace("base: s.yaml", "base: s2.yaml"))
+    (folder / "lqr.yaml").write_text(_sweep("roa-lqr", "LQR", "compare: smc.yaml\n"))
+    marks = []
+    real = report_sweep.heatmap_maker
+    monkeypatch.setattr(report_sweep, "heatmap_maker",
+                        lambda *args, **kw: marks.append(kw.get("mark")) or real(*args, **kw))
+    run_sweep.run_sweep_file(folder / "lqr.yaml", folder / "out", workers=1)
+    assert marks == [(0.1, 0.0), (0.2, 0.0), (0.1, 0.0)]  # the twin's page, this page, the twin's map here

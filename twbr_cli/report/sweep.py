@@ -412,9 +412,11 @@ def _t_end(spec: SweepSpec) -> float:
 
 def render_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepResult,
                   compared: dict[str, np.ndarray] | None = None,
-                  meanwhile: Callable[[], None] | None = None, scheme: str = "fixed-step RK4") -> str:
+                  meanwhile: Callable[[], None] | None = None, scheme: str = "fixed-step RK4",
+                  compared_base: dict[str, float] | None = None) -> str:
     """The sweep's ``index.html``; with ``compared`` (the ``compare:`` sweep's results table) each
-    heatmap is drawn beside the compared sweep's map of the same value. ``meanwhile()``, when
+    heatmap is drawn beside the compared sweep's map of the same value, its cross at the compared
+    sweep's own base case (``compared_base``: its base values; none given, no cross). ``meanwhile()``, when
     given, is called once the figures are drawing (the CSV is written then). ``scheme``: the
     batch path's integration in words (the case kind's ``sweep_scheme``)."""
     t_end = _t_end(spec)
@@ -434,8 +436,11 @@ def render_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepRe
                  "notes": " ".join(notes), "compare_src": None}
         if compared is not None and spec.compare is not None and h["value"] in compared:
             their_t_end = _t_end(spec.compare)  # the twin's own span: it may run longer or shorter
+            theirs = compared_base or {}
+            their_mark = ((theirs[h["x"]], theirs[h["y"]]) if h["x"] in theirs and h["y"] in theirs
+                          else None)  # (its base case may start elsewhere than this one's)
             other, other_notes = heatmap_maker(compared, h["x"], h["y"], h["value"], bins,
-                                               mark=_base_point(result, h["x"], h["y"]),
+                                               mark=their_mark,
                                                t_end=their_t_end if "outcome" in compared else None,
                                                others=others,
                                                outcome_map=outcome_map and "outcome" in compared)

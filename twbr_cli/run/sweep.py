@@ -391,7 +391,8 @@ def _write_report(spec: SweepSpec, table: dict[str, np.ndarray], result: SweepRe
     try:
         scheme = kind_of(spec.base).sweep_scheme(spec.base, spec.simulation.dt, spec.simulation.substeps,
                                                  spec.varied)
-        html = render_report(spec, table, result, compared, meanwhile=write_meanwhile, scheme=scheme)
+        html = render_report(spec, table, result, compared, meanwhile=write_meanwhile, scheme=scheme,
+                             compared_base=_base_values(spec.compare) if spec.compare is not None else None)
     finally:
         if waits:
             waits[0]()
