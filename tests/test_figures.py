@@ -96,3 +96,18 @@ def test_up_to_sixteen_cases_of_one_model_are_told_apart() -> None:
     looks = [(s["color"], s["linestyle"]) for s in figures._style(results)]
     assert len(set(looks)) == 16
     assert looks[0] == (figures.MODEL_COLOURS[Model.MODIFIED], "-")  # the first four as before
+
+
+def test_a_legend_of_long_case_ids_stays_on_the_figure() -> None:
+    """Case ids of 48-92 characters ran the figure legend off the image (three of eight cases
+    gone, two cut): the columns follow the labels' length and a label too long is wrapped."""
+    fig = figures._new(6.4, 5.6)
+    ax = fig.subplots()
+    for i in range(8):
+        ax.plot([0, 1], [0, i], label=f"case-{i}-" + "with-a-very-long-identifier-" * 3 + f"{i}")
+    figures.legend_above(fig)
+    fig.draw_without_rendering()
+    (legend,) = fig.legends
+    box, frame = legend.get_window_extent(), fig.bbox
+    assert frame.x0 <= box.x0 and box.x1 <= frame.x1 and frame.y0 <= box.y0 and box.y1 <= frame.y1 + 1
+    assert len(legend.get_texts()) == 8

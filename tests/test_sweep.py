@@ -736,3 +736,17 @@ def test_sweep_figures_of_undefined_or_repeated_values_say_what_they_show() -> N
         fig = report_sweep.scatter(dict(table, outcome=np.zeros(n)), "initial_state.gamma", "settle_time_gamma",
                                    logy=True)
     assert fig.axes[0].get_yscale() == "linear"
+
+
+def test_a_log_spaced_grid_gets_a_log_axis_in_the_maps() -> None:
+    """k3 over {log: [0.01, 10], num: 5} (three decades, not more) was a linear axis 0-14: three
+    of five cells in a sliver under 1."""
+    from twbr_cli.report import sweep as report_sweep
+
+    k3 = np.geomspace(0.01, 10, 5)
+    assert report_sweep.log_axis(k3) and not report_sweep.log_axis(np.linspace(0.01, 10, 5))
+    assert not report_sweep.log_axis(np.array([0.0, 0.1, 1.0]))  # a zero: no log axis
+    table = {"controller.gains.k3": np.repeat(k3, 2), "initial_state.gamma": np.tile([-0.1, 0.1], 5),
+             "final_abs_gamma": np.linspace(0.1, 1, 10)}
+    fig = report_sweep.heatmap(table, "controller.gains.k3", "initial_state.gamma", "final_abs_gamma")
+    assert fig.axes[0].get_xscale() == "log" and fig.axes[0].get_yscale() == "linear"

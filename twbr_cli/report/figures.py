@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import base64
 import io
+import textwrap
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, Protocol
@@ -212,8 +213,17 @@ def legend_above(fig: Figure, axes: Sequence | None = None, ncols: int | None = 
             if lab and not lab.startswith("_") and lab not in seen:
                 seen[lab] = h
     if seen:
-        n = ncols or min(len(seen), 4)
-        fig.legend(list(seen.values()), list(seen), loc="outside upper center", ncols=n, frameon=False,
+        labels = list(seen)
+        # as many columns as the labels fit across the figure (9 pt: ~7 px a character at 100 px/in,
+        # ~45 px of handle and gap), a label too long for the width wrapped: long case ids (up to
+        # 100 characters) ran off the image, taking other cases' entries with them
+        width_px = fig.get_size_inches()[0] * 100
+        chars = max(10, int((width_px - 60) / 7))
+        labels = [textwrap.fill(lab, chars) if len(lab) > chars else lab for lab in labels]
+        longest = max(len(line) for lab in labels for line in lab.splitlines())
+        fit = max(1, int(width_px // (longest * 7 + 45)))
+        n = ncols or min(len(labels), 4, fit)
+        fig.legend(list(seen.values()), labels, loc="outside upper center", ncols=n, frameon=False,
                    fontsize=9)
 
 

@@ -183,8 +183,8 @@ def heatmap_maker(table: dict[str, np.ndarray], x: str, y: str, value: str, bins
     xv, yv = axis(x), axis(y)
     zv = np.asarray(table[value], float)
     # an axis over many decades (e.g. a log-spaced rtol grid): cells equal in log, a log axis
-    logx = x not in labels and colour_scale(xv)[0] == "log"
-    logy = y not in labels and colour_scale(yv)[0] == "log"
+    logx = x not in labels and log_axis(xv)
+    logy = y not in labels and log_axis(yv)
     _, ex = _edges(np.log10(xv) if logx else xv, bins)
     _, ey = _edges(np.log10(yv) if logy else yv, bins)
     ix, iy = _bin(np.log10(xv) if logx else xv, ex), _bin(np.log10(yv) if logy else yv, ey)
@@ -301,7 +301,7 @@ def success_maker(
         rows = [{"x": v, "n": int(np.sum(xv == v)), "rate": r} for v, r in zip(labels, rates)]
     else:
         xv = np.asarray(xv, float)
-        logx = colour_scale(xv)[0] == "log"  # a log-spaced rtol: bins equal in log, a log axis
+        logx = log_axis(xv)  # a log-spaced rtol: bins equal in log, a log axis
         scaled = np.log10(xv) if logx else xv
         centres, edges = _edges(scaled, bins)
         idx = _bin(scaled, edges)
@@ -389,6 +389,20 @@ def curve(table: dict[str, np.ndarray], x: str, y: str, group: str | None = None
     else:
         ax.legend(frameon=False, title=name(group) if group else None, fontsize="small")
     return fig
+
+
+def log_axis(values: np.ndarray) -> bool:
+    """Whether a varied column is drawn on a log axis: its values span more than
+    :data:`LOG_DECADES` decades (:func:`colour_scale`), or they are a log-spaced grid (three or
+    more positive values, each the same factor above the last: ``{log: [0.01, 10], num: 5}``,
+    which on a linear axis put three of five cells in a sliver)."""
+    if colour_scale(values)[0] == "log":
+        return True
+    u = np.unique(values[np.isfinite(values)])
+    if u.size < 3 or u[0] <= 0:
+        return False
+    ratios = u[1:] / u[:-1]
+    return bool(ratios[0] > 1.5 and np.allclose(ratios, ratios[0], rtol=1e-6))
 
 
 def _base_point(result: SweepResult, x: str, y: str) -> tuple[float, float] | None:
