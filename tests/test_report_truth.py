@@ -225,6 +225,7 @@ def test_a_robot_hanging_at_rest_gets_a_true_page(tmp_path: Path) -> None:
     assert "too loose" not in text and "MM: E0 = 0 (at rest, the chassis straight down), so it has no relative drift" in text
     assert "(b) its drift |E − E0| [J] (every case starts at E0 = 0" in text
     assert "MM: the path stays at its start" in text and "reverses" not in text
+    assert "no checks declared" in text and "checks passed" not in text  # none declared: not green
     assert reversals(np.array([1e-18, -1e-18, 2e-18, 1.0, -1.0])) == 1
 
 
@@ -291,3 +292,19 @@ def test_the_controller_section_gives_the_cases_own_tilt_reference() -> None:
     refs = dict(open_choices([case("lean", 0.2), case("fast", 0.0)]))["References"]
     assert refs.startswith("γ_d is constant (per case: 0.2 rad in lean, 0 rad in fast; γ̇_d = γ̈_d = 0)")
     assert dict(open_choices([case("lean", 0.2)]))["References"].startswith("γ_d is constant (0.2 rad here;")
+
+
+def test_a_study_without_checks_is_not_listed_as_passing_them(tmp_path: Path) -> None:
+    """A closed-loop case that fell over (final |gamma| 5 rad) with no checks declared got a green
+    'checks passed', and so did its study on the folder index."""
+    import json
+
+    from twbr_cli.run.index import entry_from_summary
+
+    for name, checks in (("none", []), ("some", [{"passed": True, "message": "energy conserved"}])):
+        folder = tmp_path / name
+        folder.mkdir()
+        (folder / "index.html").write_text("<html></html>")
+        (folder / "summary.json").write_text(json.dumps(
+            {"scenario": name, "passed": True, "cases": {"A": {"passed": True, "checks": checks}}}))
+        assert entry_from_summary(folder).checked == bool(checks)

@@ -156,6 +156,8 @@ class IndexEntry:
     cases: dict[str, bool] = field(default_factory=dict)
     kind: str = "study"
     detail: str = ""
+    #: A study with a declared check in some case (else the index says "no checks declared").
+    checked: bool = True
 
 
 @dataclass(frozen=True)

@@ -79,8 +79,9 @@ def entry_from_summary(folder: Path) -> IndexEntry | None:
                           detail=f"{ok} of {n} samples pass ({summary.get('success', {}).get('metric', '')})")
     if "scenario" in summary:
         cases = {cid: bool(c.get("passed", False)) for cid, c in summary.get("cases", {}).items()}
+        checked = any(c.get("checks") for c in summary.get("cases", {}).values() if isinstance(c, dict))
         return IndexEntry(name=str(summary["scenario"]), title=str(summary.get("title", summary["scenario"])),
-                          href=href, passed=bool(summary.get("passed", False)), cases=cases)
+                          href=href, passed=bool(summary.get("passed", False)), cases=cases, checked=checked)
     return None
 
 
