@@ -265,6 +265,10 @@ def test_index_renders_the_ledger() -> None:
     assert "docs/paper-notes.md" in html
     assert '<h2 id="studies">Studies</h2>' in html and 'badge st-' not in report_index.render_index([entry])
     assert "<h1>Ghaffari, Shariati &amp; Shamekhi, reproduced</h1>" in html
+    assert "Every <code>paper-*.yaml</code> of the scenarios folder" in html
+    # the folder reproduce-paper read, not "scenarios/" whatever --scenarios said
+    mine = report_index.render_index([entry], dict(book, scenarios="/data/my-studies"))
+    assert "Every <code>paper-*.yaml</code> of <code>/data/my-studies</code>, run by" in mine
     json.dumps(book)
 
 

@@ -116,6 +116,7 @@ def _run_all(files: list[Path], parsed: list[Scenario], out: Path, done: list[st
     if derived is not None:
         records[ledger.DERIVE] = derived
     book = ledger.ledger(records, hrefs={e.name: e.href for e in entries if e.href})
+    book["scenarios"] = str(files[0].parent) if files else ""  # the folder its studies came from
     write_text(out / "ledger.json", strict_json(book, indent=2) + "\n")
     write_index(out, entries, book)
     say(f"ledger: {out / 'ledger.json'} ({', '.join(f'{n} {s}' for s, n in book['counts'].items() if n)})")
