@@ -111,3 +111,26 @@ def test_a_legend_of_long_case_ids_stays_on_the_figure() -> None:
     box, frame = legend.get_window_extent(), fig.bbox
     assert frame.x0 <= box.x0 and box.x1 <= frame.x1 and frame.y0 <= box.y0 and box.y1 <= frame.y1 + 1
     assert len(legend.get_texts()) == 8
+
+
+def test_the_torque_figure_tells_every_driven_case_apart() -> None:
+    """Three driven MM cases had one blue each in the torque figure (line styles there mean tau1
+    and tau2), panel (c) had no legend and the legends of (a) and (b) covered the data."""
+    from types import SimpleNamespace
+
+    from twbr_cli.dynamics.models import Model
+
+    t = np.linspace(0, 1, 50)
+
+    def case(cid: str, model: Model, k: float) -> SimpleNamespace:
+        extra = {"tau1": k * t, "tau2": -k * t, "work": k * t**2}
+        return SimpleNamespace(case_id=cid, model=model, t=t, energy_series=1.0 + k * t**2 + 1e-9 * t,
+                               trajectory=SimpleNamespace(extra=extra))
+
+    fig = figures.torque_figure([case("a", Model.MODIFIED, 1), case("b", Model.MODIFIED, 2),
+                                 case("c", Model.MODIFIED, 3), case("d", Model.CONVENTIONAL, 4)])
+    _check(fig)
+    (legend,) = fig.legends
+    assert [t.get_text() for t in legend.get_texts()] == ["a (MM)", "b (MM)", "c (MM)", "d (CM)"]
+    colours = {line.get_color() for line in fig.axes[0].get_lines()}
+    assert len(colours) == 4

@@ -376,20 +376,29 @@ def fig6_energy(results: Sequence[Drawable]) -> Figure:
 def torque_figure(results: Sequence) -> Figure:
     """A driven open loop: (a) the torques ``tau1`` (solid) and ``tau2`` (dotted) [N m],
     (b) the motors' work ``W`` and the energy change ``E - E0`` [J], (c) the work-energy
-    residual ``|E - E0 - W| / |E0|`` on a log axis. Each result needs ``trajectory.extra``
-    with ``tau1``, ``tau2``, ``work`` (:func:`twbr_cli.sim.open_loop.simulate_open_loop`)."""
+    residual ``|E - E0 - W| / |E0|`` on a log axis; a colour a case, named in one legend above
+    the panels. Each result needs ``trajectory.extra`` with ``tau1``, ``tau2``, ``work``
+    (:func:`twbr_cli.sim.open_loop.simulate_open_loop`)."""
     fig = _new(WIDE, 4.0)
     ax_t, ax_w, ax_r = fig.subplots(1, 3)
-    for r, st in zip(results, _style(results)):
+    styles = _style(results)
+    # line styles say which quantity (tau1 solid, tau2 dotted; W solid, E - E0 dashed), so each
+    # case needs a colour of its own: the model's when each model has one case, else a palette
+    models = [r.model for r in results]
+    if len(set(models)) < len(models):
+        palette = mcolors.TABLEAU_COLORS
+        colours = [variant(list(palette.values())[i % len(palette)], 4 * (i // len(palette)))["color"]
+                   for i in range(len(results))]
+    else:
+        colours = [st["color"] for st in styles]
+    for r, st, colour in zip(results, styles, colours):
         ex = r.trajectory.extra
-        colour, label = st["color"], st["label"]
-        ax_t.plot(r.t, ex["tau1"], color=colour, linewidth=1.0, label=f"{label} τ1")
-        ax_t.plot(r.t, ex["tau2"], color=colour, linewidth=1.0, linestyle=":", label=f"{label} τ2")
-        ax_w.plot(r.t, ex["work"], color=colour, linewidth=1.2, label=f"{label} W")
-        ax_w.plot(r.t, r.energy_series - r.energy_series[0], color=colour, linewidth=0.8, linestyle="--",
-                  label=f"{label} E − E0")
+        ax_t.plot(r.t, ex["tau1"], color=colour, linewidth=1.0)
+        ax_t.plot(r.t, ex["tau2"], color=colour, linewidth=1.0, linestyle=":")
+        ax_w.plot(r.t, ex["work"], color=colour, linewidth=1.2)
+        ax_w.plot(r.t, r.energy_series - r.energy_series[0], color=colour, linewidth=0.8, linestyle="--")
         res = np.abs(r.energy_series - r.energy_series[0] - ex["work"]) / (abs(r.energy_series[0]) or 1.0)
-        ax_r.plot(r.t, np.maximum(res, DRIFT_FLOOR), linewidth=0.7, **st)
+        ax_r.plot(r.t, np.maximum(res, DRIFT_FLOOR), linewidth=0.7, color=colour, label=st["label"])
     ax_t.set_ylabel("τ [N m]")
     ax_t.set_title("(a) motor torques (τ1 solid, τ2 dotted)", loc="left", fontsize=10)
     ax_w.set_ylabel("[J]")
@@ -400,8 +409,7 @@ def torque_figure(results: Sequence) -> Figure:
     for ax in (ax_t, ax_w, ax_r):
         ax.set_xlabel("t [s]")
         _finish(ax)
-    ax_t.legend(loc="best", framealpha=0.95, fontsize=7)
-    ax_w.legend(loc="best", framealpha=0.95, fontsize=7)
+    legend_above(fig, [ax_r])  # one entry a case, in its colour, for all three panels, off the data
     return fig
 
 
