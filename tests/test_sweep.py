@@ -750,3 +750,13 @@ def test_a_log_spaced_grid_gets_a_log_axis_in_the_maps() -> None:
              "final_abs_gamma": np.linspace(0.1, 1, 10)}
     fig = report_sweep.heatmap(table, "controller.gains.k3", "initial_state.gamma", "final_abs_gamma")
     assert fig.axes[0].get_xscale() == "log" and fig.axes[0].get_yscale() == "linear"
+
+
+def test_a_log_curve_says_how_many_samples_it_cannot_draw() -> None:
+    """The one sample that balanced exactly (final |gamma| = 0) fell off a log axis unsaid."""
+    from twbr_cli.report import sweep as report_sweep
+
+    table = {"initial_state.gamma": np.array([-0.2, 0.0, 0.2]), "final_abs_gamma": np.array([0.3, 0.0, 0.3])}
+    fig = report_sweep.curve(table, "initial_state.gamma", "final_abs_gamma", logy=True)
+    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert "not drawn: 1 not positive (log axis)" in labels

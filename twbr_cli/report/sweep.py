@@ -378,8 +378,12 @@ def curve(table: dict[str, np.ndarray], x: str, y: str, group: str | None = None
             ax.plot(xs[order], ys[order], "o-", label=name_)
     if logx:
         ax.set_xscale("log")
-    if logy and any_finite and np.any(np.asarray(table[y], float) > 0):
+    yall = np.asarray(table[y], float)
+    if logy and any_finite and np.any(yall > 0):
         ax.set_yscale("log")
+        off_log = int(np.sum(np.isfinite(yall) & (yall <= 0)))
+        if off_log:  # (a final |gamma| of exactly 0 fell off the axis without a word)
+            ax.plot([], [], "o", color="none", label=f"not drawn: {off_log} not positive (log axis)")
     ax.set_xlabel(label(x))
     ax.set_ylabel(label(y))
     ax.grid(alpha=0.3, which="both")
