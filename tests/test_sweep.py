@@ -760,3 +760,18 @@ def test_a_log_curve_says_how_many_samples_it_cannot_draw() -> None:
     fig = report_sweep.curve(table, "initial_state.gamma", "final_abs_gamma", logy=True)
     labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
     assert "not drawn: 1 not positive (log axis)" in labels
+
+
+def test_a_cell_without_samples_is_grey_and_named_not_white() -> None:
+    """A random sweep's empty bins were white, the colour of 0.5 on the balanced map's scale."""
+    from matplotlib.patches import Patch
+
+    from twbr_cli.report import sweep as report_sweep
+
+    rng = np.random.default_rng(1)
+    x, y = rng.uniform(0, 1, 30), rng.uniform(0, 1, 30)
+    keep = ~((x > 0.5) & (y > 0.5))  # a quarter of the plane without samples
+    table = {"a": x[keep], "b": y[keep], "balanced": (x[keep] < 0.3).astype(float)}
+    fig = report_sweep.heatmap(table, "a", "b", "balanced", bins=4)
+    labels = [h.get_label() for h in fig.axes[0].get_legend().legend_handles if isinstance(h, Patch)]
+    assert any(lab.startswith("no sample in the cell: ") for lab in labels)

@@ -47,6 +47,8 @@ def _bin(v: np.ndarray, edges: np.ndarray) -> np.ndarray:
 OUTCOME_COLOURS: tuple[str, ...] = ("#d73027", "#fdae61", "#a6d96a", "#1a9850")
 #: Colour of a cell whose samples have no finite value of the metric.
 NONFINITE_COLOUR = "#3b3b3b"
+#: Colour of a cell no sample fell in (random samples binned): a light grey, not a value's colour.
+UNSAMPLED_COLOUR = "#d5d9de"
 #: What a non-finite value of a metric means (legend text), when the run's state stayed finite.
 NONFINITE_MEANING = {"settle_time_gamma": "never settled within the run (NaN)"}
 #: The metrics measured from t = TRACKING_FROM on: undefined in a shorter run.
@@ -232,6 +234,7 @@ def heatmap_maker(table: dict[str, np.ndarray], x: str, y: str, value: str, bins
         shown = ", ".join(others[:3]) + (f" and {len(others) - 3} more columns" if len(others) > 3 else "")
         notes.append(f"A cell holds up to {int(samples.max())} samples, which differ also in {shown}.")
     empty = (samples > 0) & (count == 0)
+    unsampled = samples == 0
     n_nonfinite = int(np.sum(~ok))
     meaning = nonfinite_meaning(value, table, t_end) if n_nonfinite else ""
 
@@ -259,6 +262,11 @@ def heatmap_maker(table: dict[str, np.ndarray], x: str, y: str, value: str, bins
             log_note = " (log scale)" if scale == "log" else ""
             if np.any(np.isfinite(cells)):  # (every cell grey: a colour bar would scale nothing)
                 fig.colorbar(mesh, ax=ax, label=f"median {label(value)}{log_note}")
+        if np.any(unsampled):  # (white is the colour scale's middle: a random sweep's empty bins)
+            ax.pcolormesh(ex, ey, np.ma.masked_where(~unsampled, np.ones(shape)),
+                          cmap=ListedColormap([UNSAMPLED_COLOUR]), vmin=0, vmax=1, shading="flat")
+            handles.append(Patch(color=UNSAMPLED_COLOUR,
+                                 label=f"no sample in the cell: {int(unsampled.sum())} cells"))
         if np.any(empty):
             ax.pcolormesh(ex, ey, np.ma.masked_where(~empty, np.ones(shape)),
                           cmap=ListedColormap([NONFINITE_COLOUR]), vmin=0, vmax=1, shading="flat")
