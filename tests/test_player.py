@@ -187,3 +187,16 @@ def test_diverged_values_are_flagged_but_counts_are_not():
     assert quantities.diverged(float("inf"), "final_abs_gamma")
     assert not quantities.diverged(3.1, "final_abs_gamma")
     assert not quantities.diverged(5e7, "nfev")
+
+
+@pytest.mark.parametrize("span", [0.001, 0.5, 3.0, 200.0])
+def test_the_top_view_holds_the_robot_at_every_point_of_its_path(span):
+    """On a 1 s closed loop (a path shorter than the robot) the wheels were cut at the frame's
+    edge at the start and at the end: the window now leaves room for the robot as drawn."""
+    from twbr_cli.report.player import view_box
+
+    case = {"bounds": (0.0, span, -span / 2, span / 2), "l": 0.2, "r_w": 0.3}
+    cx, cy, half, scale, real = view_box(case)
+    for x, y in ((0.0, -span / 2), (span, span / 2), (0.0, span / 2)):
+        assert max(abs(x - cx), abs(y - cy)) + real * scale <= half * (1 + 1e-12)
+    assert scale >= 1.0

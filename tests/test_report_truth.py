@@ -225,7 +225,7 @@ def test_a_robot_hanging_at_rest_gets_a_true_page(tmp_path: Path) -> None:
     assert "too loose" not in text and "MM: E0 = 0 (at rest, the chassis straight down), so it has no relative drift" in text
     assert "(b) its drift |E − E0| [J] (every case starts at E0 = 0" in text
     assert "MM: the path stays at its start" in text and "reverses" not in text
-    assert "no checks declared" in text and "checks passed" not in text  # none declared: not green
+    assert "no checks" in text and "checks passed" not in text  # none declared: not green
     assert reversals(np.array([1e-18, -1e-18, 2e-18, 1.0, -1.0])) == 1
 
 

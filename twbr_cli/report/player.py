@@ -117,11 +117,18 @@ def player_html(results: Sequence[Any], styles: Sequence[dict[str, Any]]) -> Mar
 
 
 def view_box(case: dict[str, Any]) -> tuple[float, float, float, float, float]:
-    """The top view's square window ``(cx, cy, half-span, robot scale, robot half-width)``."""
+    """The top view's square window ``(cx, cy, half-span, robot scale, robot half-width)``: the
+    path with 12 % to spare and room for the robot, drawn at its size or enlarged to
+    ``min_robot`` of the window, at any point of the path (on a path shorter than the robot the
+    wheels were cut at the frame). The page's player computes the same (``_player.html``)."""
     x0, x1, y0, y1 = case["bounds"]
-    half = 0.5 * max(x1 - x0, y1 - y0, 4 * case["l"], 1e-6) * 1.12
+    path_half = 0.5 * max(x1 - x0, y1 - y0, 4 * case["l"], 1e-6) * 1.12
     real = case["l"] + case["r_w"]
-    scale = max(1.0, case.get("min_robot", MIN_ROBOT) * 2 * half / real)
+    m = case.get("min_robot", MIN_ROBOT)
+    half, scale = path_half + real, 1.0
+    if m * 2 * half / real > 1.0:  # enlarged: its half-size m * 2 * half on top of the path's
+        half = path_half / (1.0 - 2.0 * m)
+        scale = m * 2 * half / real
     return 0.5 * (x0 + x1), 0.5 * (y0 + y1), half, scale, real
 
 
