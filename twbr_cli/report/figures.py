@@ -214,17 +214,32 @@ def legend_above(fig: Figure, axes: Sequence | None = None, ncols: int | None = 
                 seen[lab] = h
     if seen:
         labels = list(seen)
-        # as many columns as the labels fit across the figure (9 pt: ~7 px a character at 100 px/in,
-        # ~45 px of handle and gap), a label too long for the width wrapped: long case ids (up to
-        # 100 characters) ran off the image, taking other cases' entries with them
         width_px = fig.get_size_inches()[0] * 100
-        chars = max(10, int((width_px - 60) / 7))
-        labels = [textwrap.fill(lab, chars) if len(lab) > chars else lab for lab in labels]
-        longest = max(len(line) for lab in labels for line in lab.splitlines())
-        fit = max(1, int(width_px // (longest * 7 + 45)))
-        n = ncols or min(len(labels), 4, fit)
+        chars = max(10, int((width_px - 60) / _LEGEND_CHAR_PX))
+        labels = [textwrap.fill(lab, chars) if _shown_length(lab) > chars else lab for lab in labels]
+        n = ncols or next(k for k in range(min(len(labels), 4), 0, -1)
+                          if k == 1 or _legend_width(labels, k) <= width_px)
         fig.legend(list(seen.values()), labels, loc="outside upper center", ncols=n, frameon=False,
                    fontsize=9)
+
+
+#: A legend's 9 pt text, about 6.3 px a character at 100 px/in, and each column's handle and gap.
+_LEGEND_CHAR_PX, _LEGEND_COLUMN_PX = 6.3, 45
+
+
+def _shown_length(label: str) -> int:
+    """About how many characters ``label`` shows (mathtext's ``$``, ``_``, ``^``, ``\\`` and
+    braces draw none), its longest line."""
+    return max(len(line) - sum(line.count(c) for c in "$_^{}\\") for line in label.splitlines())
+
+
+def _legend_width(labels: list[str], ncols: int) -> float:
+    """About how wide [px at 100 px/in] a legend of ``labels`` in ``ncols`` columns is: the
+    entries go down the columns (as matplotlib fills them), each column as wide as its longest."""
+    per = -(-len(labels) // ncols)
+    columns = [labels[i:i + per] for i in range(0, len(labels), per)]
+    return sum(max(_shown_length(lab) for lab in col) * _LEGEND_CHAR_PX + _LEGEND_COLUMN_PX
+               for col in columns)
 
 
 def _finish(ax) -> None:
