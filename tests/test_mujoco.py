@@ -512,3 +512,15 @@ def test_twbr_animate_names_a_mujoco_case_by_its_plant(tmp_path: Path, monkeypat
     (styles,) = seen
     assert [s["label"] for s in styles] == ["MM (MM)", "MJ (MuJoCo, timeconst 0.002 s)"]
     assert styles[1]["color"] != styles[0]["color"]
+
+
+@pytest.mark.slow  # (a MuJoCo page with its figures: ~4 s)
+def test_a_start_that_lifts_nothing_has_no_lift_line_in_its_caption(tmp_path: Path) -> None:
+    """Every start's figure caption promised 'the dashed red line: the stiffest MuJoCo run's first
+    lift', also for a start where no MuJoCo run lifts a wheel (and the figure has no such line)."""
+    _mujoco()
+    from twbr_cli.run.scenario import run_scenario, write_outputs
+
+    folder = write_outputs(run_scenario(parse_scenario(CROSS)), tmp_path)  # the hanging start lifts nothing
+    page = (folder / "index.html").read_text(encoding="utf-8")
+    assert "No MuJoCo run of this start lifts a wheel." in page and "dashed red line" not in page
