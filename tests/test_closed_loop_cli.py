@@ -212,8 +212,8 @@ cases:
 
 
 def test_a_run_shorter_than_the_chatter_close_up_titles_it_by_its_length(tmp_path: Path) -> None:
-    """The torque and sliding figures' lower row shows the first 2 s; of a 1 s run it shows the
-    whole run and says "first 1 s" (not "first 2 s")."""
+    """The torque and sliding figures' lower row shows the first 2 s; a 1 s run has one row, the
+    whole run (a "first 1 s" row repeated the "whole run" one above it)."""
     from twbr_cli.report import figures_closed
     from twbr_cli.run.scenario import run_scenario
 
@@ -221,6 +221,6 @@ def test_a_run_shorter_than_the_chatter_close_up_titles_it_by_its_length(tmp_pat
     cases = run_scenario(parse_scenario(text, "cl.yaml")).cases
     assert figures_closed.chatter_zoom(cases) == 1.0
     titles = [ax.get_title(loc="left") for ax in figures_closed.fig_torques(cases).axes]
-    assert titles[2:] == ["(c) τ1 (wheel 1, left), first 1 s", "(d) τ2 (wheel 2, right), first 1 s"]
+    assert titles == ["(a) τ1 (wheel 1, left), whole run", "(b) τ2 (wheel 2, right), whole run"]
     long = run_scenario(parse_scenario(text.replace("t_end: 1", "t_end: 3"), "cl.yaml")).cases
     assert figures_closed.chatter_zoom(long) == figures_closed.CHATTER_ZOOM_S

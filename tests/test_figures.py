@@ -134,3 +134,24 @@ def test_the_torque_figure_tells_every_driven_case_apart() -> None:
     assert [t.get_text() for t in legend.get_texts()] == ["a (MM)", "b (MM)", "c (MM)", "d (CM)"]
     colours = {line.get_color() for line in fig.axes[0].get_lines()}
     assert len(colours) == 4
+
+
+def test_a_run_no_longer_than_the_close_up_has_one_row_of_chatter_panels() -> None:
+    """A 1 s closed loop drew 'whole run' and 'first 1 s' panels that repeated each other."""
+    from twbr_cli.config.scenario import parse_scenario
+    from twbr_cli.run.scenario import run_scenario
+
+    text = """\
+name: short-loop
+params: {base: eq14}
+initial_state: {x: 0, y: 0, theta: 0, gamma: 0.2, u: 0, theta_dot: 0, gamma_dot: 0}
+integration: {t_end: T_END, sample_dt: 0.01}
+controller: {model: modified, theta_dot_d: 1}
+cases:
+  - {id: SMC, kind: closed_loop, model: modified}
+"""
+    for t_end, n_axes in (("0.5", 2), ("2.5", 4)):
+        cases = list(run_scenario(parse_scenario(text.replace("T_END", t_end))).cases)
+        fig = figures_closed.fig_torques(cases)
+        assert len(fig.axes) == n_axes and figures_closed.chatter_one_row(cases) == (n_axes == 2)
+        assert fig.axes[0].get_title(loc="left").endswith("whole run")

@@ -39,7 +39,7 @@ from .common import (
     versions,
 )
 from .figures import collect, draw, start_drawing
-from .figures_closed import DRAW_ORDER, FIGURES, RESIDUAL_FLOOR, chatter_zoom, styles
+from .figures_closed import DRAW_ORDER, FIGURES, RESIDUAL_FLOOR, chatter_one_row, chatter_zoom, styles
 from .lqr import lqr_context, lqr_rows
 from .player import player_html
 
@@ -218,6 +218,7 @@ def render_closed_loop(
         tracking_from=TRACKING_FROM,
         residual_floor=RESIDUAL_FLOOR,
         chatter_zoom=chatter_zoom(cases),
+        chatter_one_row=chatter_one_row(cases),
         contact_sentence=contact_sentence(result),
         paper=s.paper_declared,
         claims=[c for c in CLAIMS if c.id in s.claims],

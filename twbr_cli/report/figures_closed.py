@@ -33,6 +33,13 @@ RESIDUAL_FLOOR = 1e-14
 CHATTER_ZOOM_S = 2.0
 
 
+def chatter_one_row(results: Sequence[Any]) -> bool:
+    """Whether the chatter figures have one row: no case runs longer than the close-up
+    (:data:`CHATTER_ZOOM_S`), so a "whole run" row would repeat "the first seconds" (a 1 s run)."""
+    span = max(float(r.trajectory.t[-1] - r.trajectory.t[0]) for r in results)
+    return span <= CHATTER_ZOOM_S
+
+
 def chatter_zoom(results: Sequence[Any]) -> float:
     """The span of the chatter figures' close-up row [s]: :data:`CHATTER_ZOOM_S`, or the whole
     run when no case runs longer (a 1 s run's row is "first 1 s", not "first 2 s")."""
@@ -179,8 +186,9 @@ def _chatter_figure(results: Sequence[Any], keys: Sequence[str], ylabels: dict[s
     ``law``, only the cases of that control law are drawn (in the colours of the whole study)."""
     n = len(keys)
     zoom = chatter_zoom(results)
-    fig = _new(WIDE, height)
-    axes = fig.subplots(2, n, squeeze=False)
+    one_row = chatter_one_row(results)  # a run no longer than the close-up: its rows would repeat
+    fig = _new(WIDE, height / 2 + 0.6 if one_row else height)
+    axes = fig.subplots(1 if one_row else 2, n, squeeze=False)
     n_col = columns(fig, n)
     for r, st in zip(results, styles(results)):
         if law is not None and law_of(r) != law:
@@ -189,14 +197,19 @@ def _chatter_figure(results: Sequence[Any], keys: Sequence[str], ylabels: dict[s
         early = tr.t <= tr.t[0] + zoom
         for j, key in enumerate(keys):
             lo, hi = ex.get(f"{key}_lo"), ex.get(f"{key}_hi")
-            chatter_band(axes[0, j], tr.t, ex[key], lo, hi, n_col, st["label"], st["color"], st["linestyle"],
-                         what="range of every control sample" if lo is not None else "range")
-            ax = axes[1, j]
+            what = "range of every control sample" if lo is not None else "range"
+            if not one_row:
+                chatter_band(axes[0, j], tr.t, ex[key], lo, hi, n_col, st["label"], st["color"],
+                             st["linestyle"], what=what)
+            ax = axes[-1, j]
             if lo is not None:
-                ax.fill_between(tr.t[early], lo[early], hi[early], color=st["color"], alpha=0.2, linewidth=0)
-            ax.plot(tr.t[early], ex[key][early], linewidth=0.8, color=st["color"], linestyle=st["linestyle"])
+                ax.fill_between(tr.t[early], lo[early], hi[early], color=st["color"], alpha=0.2, linewidth=0,
+                                label=f"{st['label']}: {what}" if one_row else None)
+            ax.plot(tr.t[early], ex[key][early], linewidth=0.8, color=st["color"], linestyle=st["linestyle"],
+                    label=f"{st['label']}: at the output samples" if one_row else None)
+    rows = ((0, "whole run"),) if one_row else ((0, "whole run"), (1, f"first {zoom:g} s"))
     for j, key in enumerate(keys):
-        for row, when in ((0, "whole run"), (1, f"first {zoom:g} s")):
+        for row, when in rows:
             ax = axes[row, j]
             ax.set_xlabel("t [s]")
             ax.set_ylabel(ylabels[key])
