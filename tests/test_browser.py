@@ -190,3 +190,30 @@ def test_every_page_in_a_browser(browser, pages):
         ctx.close()
         problems += [f"{where}: {p}" for p in found + more]
     assert not problems, "\n".join(problems)
+
+
+def test_a_tap_shows_a_figure_at_its_own_size_on_a_phone(browser, pages):
+    """At 390 px a 1177 px figure is shown at a third of its size (its text ~3 px): a tap shows
+    it at its size on the card, in a box that scrolls sideways (the page does not); a second tap
+    fits it again. On a desktop a tap changes nothing."""
+    study = next(p for p in pages if p.parent.name == "paper-open-loop")
+    ctx, page, problems = _open(browser, study, 390)
+    try:
+        img = page.locator("figure img").first
+        drawn = int(img.get_attribute("width"))
+        assert img.evaluate("i => i.clientWidth") < drawn
+        img.click()
+        assert img.evaluate("i => [i.clientWidth, i.closest('figure').classList.contains('zoomed')]") == [drawn, True]
+        assert page.evaluate("document.documentElement.scrollWidth") <= 391
+        img.click(force=True)
+        assert img.evaluate("i => i.clientWidth") < drawn
+        assert not problems, problems
+    finally:
+        ctx.close()
+    ctx, page, problems = _open(browser, study, 1280)
+    try:
+        img = page.locator("figure img").first
+        img.click()
+        assert not img.evaluate("i => i.closest('figure').classList.contains('zoomed')")
+    finally:
+        ctx.close()
