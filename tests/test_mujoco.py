@@ -524,3 +524,17 @@ def test_a_start_that_lifts_nothing_has_no_lift_line_in_its_caption(tmp_path: Pa
     folder = write_outputs(run_scenario(parse_scenario(CROSS)), tmp_path)  # the hanging start lifts nothing
     page = (folder / "index.html").read_text(encoding="utf-8")
     assert "No MuJoCo run of this start lifts a wheel." in page and "dashed red line" not in page
+    assert "<th>torques</th>" not in page  # no case is driven: no column
+
+
+@pytest.mark.slow  # (a MuJoCo page with its figures: ~4 s)
+def test_a_driven_cross_check_says_its_torques_and_what_its_drift_means(tmp_path: Path) -> None:
+    """A cross-check of driven cases left their torques out of the page but the collapsed file,
+    and showed max |E - E0| / E0 (the motors' work) as if it were drift."""
+    _mujoco()
+    from twbr_cli.run.scenario import run_scenario, write_outputs
+
+    folder = write_outputs(run_scenario(parse_scenario(DRIVEN)), tmp_path)
+    page = (folder / "index.html").read_text(encoding="utf-8")
+    assert "<th>torques</th>" in page and "tau1 = " in page
+    assert "A driven case's energy changes by the motors' work" in page
