@@ -37,6 +37,8 @@ LATE_IMPORTS: dict[tuple[str, str], str] = {
     ("sim.batch", "sim.sweep_kernels"): "the vectorised sweep kernels import numba too",
     ("sim.open_loop", "sim.dop853"): "the compiled DOP853 imports numba (heavy): only a case that runs "
     "compiled loads it, and the scipy path runs without it",
+    ("__main__", "process"): "the console script takes SIGTERM and SIGHUP as Ctrl-C inside its import "
+    "guard, before it imports the CLI",
     ("__main__", "run.engine"): "the console script forks the case engine's worker before it imports "
     "the CLI (typer: 0.15-0.2 s), for the commands that run cases",
     ("__main__", "cli"): "the console script enters here, then imports the CLI, so that a Ctrl-C while "

@@ -8,7 +8,6 @@ about 0.1 s) is the first thing every command does, and a Ctrl-C in that moment 
 from __future__ import annotations
 
 import logging
-import signal
 import sys
 import warnings
 
@@ -51,10 +50,6 @@ class OnceLogHandler(logging.Handler):
             sys.stderr.write(f"warning: {message}\n")
 
 
-def _stopped(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt(signal.Signals(signum).name)
-
-
 def main() -> None:
     """Import the CLI and run it (:func:`twbr_cli.cli.main`); interrupted while importing (Ctrl-C,
     SIGTERM or SIGHUP): one line, exit code 130 (:data:`twbr_cli.errors.EXIT_INTERRUPTED`). For ``run`` and
@@ -63,10 +58,10 @@ def main() -> None:
     :class:`OnceLogHandler`), here and in every worker forked from here."""
     warnings.formatwarning = warning_line
     logging.getLogger().addHandler(OnceLogHandler())
-    for name in ("SIGTERM", "SIGHUP"):  # as Ctrl-C from now, not only once the CLI is imported (a
-        if hasattr(signal, name):       # loaded machine took a second: SIGTERM then killed it, 143)
-            signal.signal(getattr(signal, name), _stopped)
     try:
+        from .process import stop_on_signals
+
+        stop_on_signals()  # SIGTERM and SIGHUP as Ctrl-C from here, not once the CLI is imported
         if _engine_ahead(sys.argv):
             from .run import engine
 

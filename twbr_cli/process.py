@@ -84,6 +84,21 @@ def deferred_interrupts(deliver: bool = True, held_long: tuple[float, str] | Non
             signal.raise_signal(pending[0])
 
 
+def _stopped(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
+def stop_on_signals() -> None:
+    """SIGTERM and SIGHUP stop a command as Ctrl-C (SIGINT) does: a ``KeyboardInterrupt``, so the
+    run layer removes its temporary files, keeps the previous report and says so in one line,
+    exit code :data:`twbr_cli.errors.EXIT_INTERRUPTED`. Set by the console entry before it imports
+    the CLI (on a loaded machine that took a second, and a SIGTERM then killed twbr, 143) and by
+    the CLI's own entry."""
+    for name in ("SIGTERM", "SIGHUP"):
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), _stopped)
+
+
 def die_with_parent(parent: int, watch: bool = False) -> None:
     """Worker initializer: leave Ctrl-C to ``parent``, take the default action on SIGTERM and
     SIGHUP, and end when ``parent`` ends: the kernel's SIGKILL on Linux, and with ``watch`` (or

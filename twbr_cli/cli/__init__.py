@@ -20,7 +20,6 @@ terminal and ``NO_COLOR`` is unset or empty (https://no-color.org).
 from __future__ import annotations
 
 import os
-import signal
 import sys
 from enum import Enum
 from pathlib import Path
@@ -39,7 +38,7 @@ from ..errors import (
     EXIT_SIMULATION_FAILED,
     TwbrError,
 )
-from ..process import deferred_interrupts, exit_promptly, silence_stdout
+from ..process import deferred_interrupts, exit_promptly, silence_stdout, stop_on_signals
 from ..schema.limits import forced
 from .terminal import Console, SweepBar, colour_enabled, describe_case, describe_sweep
 
@@ -546,17 +545,9 @@ def scenarios_copy(
             typer.echo(f"wrote {path}")
 
 
-def _interrupt(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt(signal.Signals(signum).name)
-
-
 def handle_signals() -> None:
-    """SIGTERM and SIGHUP stop a command as Ctrl-C (SIGINT) does: the run layer removes its
-    temporary files, keeps the previous report and says so in one line, exit code
-    :data:`twbr_cli.errors.EXIT_INTERRUPTED`."""
-    for name in ("SIGTERM", "SIGHUP"):
-        if hasattr(signal, name):
-            signal.signal(getattr(signal, name), _interrupt)
+    """SIGTERM and SIGHUP stop a command as Ctrl-C does (:func:`twbr_cli.process.stop_on_signals`)."""
+    stop_on_signals()
 
 
 def main() -> None:
