@@ -99,25 +99,21 @@ def _has_marker(folder: Path) -> bool:
     return isinstance(data, dict) and data.get("tool") == "twbr"
 
 
-def _only_report_files(folder: Path) -> bool:
-    """``folder`` holds nothing but regular files named as a report's (an empty one too)."""
-    try:
-        entries = list(os.scandir(folder))
-    except OSError:
-        return False
-    return all(e.is_file(follow_symlinks=False)
-               and (e.name == REPORT_MARKER or _REPORT_FILE.fullmatch(e.name)) for e in entries)
-
-
-def _foreign_entries(folder: Path) -> list[str]:
-    """The names in a report folder that are not a report's own files (a user's notes, the
-    scenario file copied in): replacing the folder would delete them."""
+def _foreign_entries(folder: Path) -> list[str] | None:
+    """The names in ``folder`` that are not a report's own files (regular files named as a
+    report's, or the marker): a user's notes, the scenario file copied in, which replacing the
+    folder would delete; None when it cannot be read."""
     try:
         entries = sorted(os.scandir(folder), key=lambda e: e.name)
     except OSError:
-        return []
+        return None
     return [e.name for e in entries if not (e.is_file(follow_symlinks=False)
                                             and (e.name == REPORT_MARKER or _REPORT_FILE.fullmatch(e.name)))]
+
+
+def _only_report_files(folder: Path) -> bool:
+    """``folder`` holds nothing but regular files named as a report's (an empty one too)."""
+    return _foreign_entries(folder) == []
 
 
 def _legacy_report(folder: Path) -> bool:
@@ -186,7 +182,7 @@ def check_replaceable(final: Path | str, option: str = "--out") -> None:
         return
     if is_twbr_report(final):
         folder = _our_link_target(final) if stat.S_ISLNK(st.st_mode) else final
-        foreign = _foreign_entries(folder) if folder is not None else []
+        foreign = (_foreign_entries(folder) or []) if folder is not None else []
         if not foreign:
             return
         shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more" if len(foreign) > 3 else "")
