@@ -15,7 +15,7 @@ from ..analysis import crosscheck
 from ..dynamics.state import Idx
 from ..records import CaseResult, ScenarioResult
 from . import figures
-from .common import fmt, generated, render_page, stylesheet, versions
+from .common import generated, render_page, stylesheet, versions
 from .open_loop import torques_text
 from .player import player_html
 
@@ -104,18 +104,6 @@ def player_styles(result: ScenarioResult, found: list[dict[str, Any]] | None = N
     return styles
 
 
-def torque_words(case: Any) -> str | None:
-    """A case's motor torques in words (``None``: both identically zero): a MuJoCo case's
-    profiles or constants, another case's as its own page says them."""
-    if case.kind != crosscheck.MUJOCO_KIND:
-        return torques_text(case)
-    drive = getattr(case.options, "drive", None)
-    if drive is not None:
-        return None if drive.is_zero else ", ".join(drive.describe())
-    t1, t2 = (float(v) for v in case.tau)
-    return None if t1 == 0 and t2 == 0 else f"tau1 = {fmt(t1)} N m, tau2 = {fmt(t2)} N m"
-
-
 def render_crosscheck(result: ScenarioResult, fig_format: str = "png") -> str:
     """The cross-check report of one scenario, as a self-contained HTML string."""
     found = crosscheck.starts(result)
@@ -128,6 +116,6 @@ def render_crosscheck(result: ScenarioResult, fig_format: str = "png") -> str:
         fig_format=fig_format, windows=[f"{w:g}" for w in crosscheck.WINDOWS],
         components=crosscheck.COMPONENTS, other=other, shrinks=crosscheck.shrinks,
         isfinite=lambda v: v is not None and bool(np.isfinite(v)),
-        torques={c.case_id: torque_words(c.case) for c in result.cases},
+        torques={c.case_id: torques_text(c.case) for c in result.cases},
         versions=versions(), generated=generated(), css=stylesheet(),
     )

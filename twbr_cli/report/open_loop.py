@@ -8,6 +8,7 @@ from __future__ import annotations
 from typing import Any
 
 from ..analysis import errata
+from ..analysis.crosscheck import MUJOCO_KIND
 from ..analysis.ledger import CLAIMS
 from ..analysis.pathshape import path_words
 from ..dynamics import models
@@ -43,10 +44,12 @@ def _param_rows(result: ScenarioResult) -> list[dict[str, Any]]:
 
 
 def _torque_words(case: Any) -> tuple[str, str, bool]:
-    """``(tau1 in words, tau2 in words, whether either is not identically zero)``."""
-    if case.kind != "open_loop":
+    """``(tau1 in words, tau2 in words, whether either is not identically zero)``: an open-loop
+    or MuJoCo case's profiles (its options, or their ``drive``) or constants; a closed loop's are
+    its controller's."""
+    if case.kind not in ("open_loop", MUJOCO_KIND):
         return "tau1, tau2: the controller's (closed loop)", "", False
-    drive = case.options
+    drive = case.options if case.kind == "open_loop" else getattr(case.options, "drive", None)
     if drive is not None:
         words = drive.describe()
         return words[0], words[1], not drive.is_zero
