@@ -226,9 +226,6 @@ def base_value(key: str, base: Case) -> Any:
     return kind_of(base).sweep_base_value(key, base)
 
 
-#: The yes/no columns of results.csv (1 or 0): the only metrics ``success: NAME`` may name
-#: without ``below`` (``passed`` is the column ``success`` sets).
-FLAG_COLUMNS: tuple[str, ...] = FLAG_METRICS
 
 
 def metric_names(base: Case, path: str) -> tuple[str, ...]:
@@ -379,8 +376,8 @@ def parse_sweep(text: str, source: str, folder: Path) -> SweepSpec:
             else:
                 problems.add(success_node, success_node.path,
                              f"unknown metric {success[0]!r} (one of {one_of})")
-        elif success[1] is None and success[0] not in FLAG_COLUMNS:
-            flags = ", ".join(c for c in FLAG_COLUMNS if c in metrics)
+        elif success[1] is None and success[0] not in FLAG_METRICS:  # (without below: a yes/no metric)
+            flags = ", ".join(c for c in FLAG_METRICS if c in metrics)
             problems.add(success_node, success_node.path if success_node is not None else "success",
                          f"{success[0]!r} is not a yes/no metric ({flags}); for a number give "
                          f"{{metric: {success[0]}, below: VALUE}}")

@@ -33,17 +33,20 @@ RESIDUAL_FLOOR = 1e-14
 CHATTER_ZOOM_S = 2.0
 
 
+def _longest_run(results: Sequence[Any]) -> float:
+    return max(float(r.trajectory.t[-1] - r.trajectory.t[0]) for r in results)
+
+
 def chatter_one_row(results: Sequence[Any]) -> bool:
     """Whether the chatter figures have one row: no case runs longer than the close-up
     (:data:`CHATTER_ZOOM_S`), so a "whole run" row would repeat "the first seconds" (a 1 s run)."""
-    span = max(float(r.trajectory.t[-1] - r.trajectory.t[0]) for r in results)
-    return span <= CHATTER_ZOOM_S
+    return _longest_run(results) <= CHATTER_ZOOM_S
 
 
 def chatter_zoom(results: Sequence[Any]) -> float:
     """The span of the chatter figures' close-up row [s]: :data:`CHATTER_ZOOM_S`, or the whole
     run when no case runs longer (a 1 s run's row is "first 1 s", not "first 2 s")."""
-    span = max(float(r.trajectory.t[-1] - r.trajectory.t[0]) for r in results)
+    span = _longest_run(results)
     return min(CHATTER_ZOOM_S, span) if span > 0 else CHATTER_ZOOM_S  # (0: every case failed at its start)
 
 

@@ -20,13 +20,14 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from ..config.sweep import FLAG_COLUMNS, SCALAR_PER_BATCH, base_value, load_sweep
+from ..config.sweep import SCALAR_PER_BATCH, base_value, load_sweep
 from ..dynamics import models
 from ..dynamics.state import STATE_LABELS
 from ..errors import InputError, Interrupted, TwbrError
 from ..kinds import apply_values, kind_of
 from ..records import Case, Simulation, SweepResult, SweepSpec
 from ..sim.jit import compiling
+from ..sim.metrics import FLAG_METRICS
 from ..sim.settings import SimulationError
 from .chunks import ResumeFolder, chunk_identity
 from .executor import Executor, Interruptions, interrupted_by
@@ -371,7 +372,7 @@ def _cells(name: str, values: np.ndarray) -> list[str]:
         return [str(v) for v in values.tolist()]
     if name == "sample":
         return [str(int(v)) for v in values.tolist()]
-    if name in FLAG_COLUMNS:
+    if name in FLAG_METRICS:
         return [str(int(v)) if math.isfinite(v) else "nan" for v in values.astype(float).tolist()]
     return list(map(repr, values.astype(float).tolist()))
 
