@@ -427,13 +427,12 @@ def case_result(case: Case, traj: Trajectory, seconds: float, tau1: Any, tau2: A
 
 def whole_multiple(a: float, b: float) -> bool:
     """Whether ``a`` is a whole, positive number of ``b`` (to a relative 1e-6)."""
-    n = a / b
-    return round(n) >= 1 and abs(n - round(n)) <= 1e-6 * max(1.0, n)
+    return bool(whole_multiples(a, np.array([b]))[0])
 
 
 def whole_multiples(a: float, b: np.ndarray) -> np.ndarray:
-    """:func:`whole_multiple` of ``a`` and each of ``b`` (a boolean array of ``b``'s shape): a
-    sweep's rates, one a sample, checked at once."""
+    """Whether ``a`` is a whole, positive number of each of ``b`` (to a relative 1e-6; a
+    boolean array of ``b``'s shape): a sweep's rates, one a sample, checked at once."""
     n = a / np.asarray(b, dtype=float)
     whole = np.round(n)
     return (whole >= 1) & (np.abs(n - whole) <= 1e-6 * np.maximum(1.0, n))
